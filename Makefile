@@ -1,0 +1,47 @@
+# Two commands set everything up on a fresh machine: `make test` and `make bench`.
+# Each creates .venv and installs the packages (editable, pinned by constraints.txt) on first use.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check -c constraints.txt
+# Headless rendering through EGL (Mesa works on machines without a GPU).
+export MUJOCO_GL ?= egl
+export PIP_CONSTRAINT := $(CURDIR)/constraints.txt
+
+.PHONY: install test lint format bench env-speed demo images clean
+
+install: $(STAMP)
+
+$(STAMP): constraints.txt packages/tilted_envs/pyproject.toml packages/ai_agent/pyproject.toml packages/baselines/pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(PIP) -e "packages/tilted_envs[dev]" -e "packages/ai_agent[dev]" -e "packages/baselines[dev]"
+	touch $@
+
+test: install
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: install
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
+
+# The main job. Until the agent comparison lands (baselines issue), it runs the environment benchmark.
+bench: env-speed
+
+env-speed: install
+	$(BIN)/python benchmarks/env_speed.py
+
+demo: install
+	$(BIN)/python -m tilted_envs.demo --env TiltedPushingMaze-v0 --policy scripted --record demo.gif
+
+# The README's pictures, rendered by the package.
+images: install
+	$(BIN)/python -m tilted_envs.demo --env TiltedPushing-v0 --policy scripted --snapshot docs/images/tilted_pushing.png
+	$(BIN)/python -m tilted_envs.demo --env TiltedPushingMaze-v0 --policy scripted --snapshot docs/images/tilted_pushing_maze.png
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

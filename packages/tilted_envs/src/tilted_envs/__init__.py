@@ -1,0 +1,39 @@
+"""Tilted-table ball-pushing tasks for Gymnasium, simulated in MuJoCo.
+
+Importing the package registers ``TiltedPushing-v0`` and ``TiltedPushingMaze-v0``::
+
+    import gymnasium as gym
+    import tilted_envs  # noqa: F401  (registers the ids)
+
+    env = gym.make("TiltedPushingMaze-v0")
+
+``gym.make("tilted_envs:TiltedPushingMaze-v0")`` works without the import.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+from tilted_envs.layouts import Rect, TableLayout, maze_layout, plain_layout
+from tilted_envs.tilted_pushing import TiltedPushingEnv
+
+__all__ = ["Rect", "TableLayout", "TiltedPushingEnv", "__version__", "maze_layout", "plain_layout"]
+__version__ = "0.1.0"
+
+#: Episode length of both tasks: 30 control steps of 0.25 s.
+EPISODE_STEPS = 30
+
+_ENVS = {
+    "TiltedPushing-v0": {"layout": "plain"},
+    "TiltedPushingMaze-v0": {"layout": "maze"},
+}
+
+for _id, _kwargs in _ENVS.items():
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="tilted_envs.tilted_pushing:TiltedPushingEnv",
+            max_episode_steps=EPISODE_STEPS,
+            reward_threshold=None,
+            kwargs=_kwargs,
+        )

@@ -1,0 +1,69 @@
+"""Offscreen rendering (MUJOCO_GL=egl) shows the table, its tilt, the holes and the target zone."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from tilted_envs import demo
+
+
+def _frame(task: str, **kwargs: object) -> np.ndarray:
+    env = gym.make(task, render_mode="rgb_array", width=240, height=200, **kwargs)
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    return frame
+
+
+def _red(frame: np.ndarray) -> np.ndarray:
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return (r > 150) & (g < 60) & (b < 60)
+
+
+def test_rgb_array_frames_show_the_target_and_differ_between_tasks() -> None:
+    plain, maze = _frame("TiltedPushing-v0"), _frame("TiltedPushingMaze-v0")
+    assert plain.shape == (200, 240, 3) and plain.std() > 10
+    assert _red(plain).sum() > 50 and _red(maze).sum() > 50  # the red target zone is in view
+    # The holes are dark pits: the Maze frame has many more near-black pixels than the plain table.
+    dark = lambda f: int((f.max(axis=-1) < 50).sum())  # noqa: E731
+    assert dark(maze) > dark(plain) + 500
+    # The target lies uphill (+y), which the default camera puts in the upper half of the image.
+    rows = np.nonzero(_red(plain))[0]
+    assert rows.mean() < plain.shape[0] / 2
+
+
+def test_frames_follow_the_tilt() -> None:
+    tilted, flat = _frame("TiltedPushing-v0"), _frame("TiltedPushing-v0", table_inclination=0.0)
+    assert np.abs(tilted.astype(int) - flat.astype(int)).mean() > 5
+
+
+def test_demo_records_a_gif_and_a_png(tmp_path: Path) -> None:
+    gif, png = tmp_path / "demo.gif", tmp_path / "snap.png"
+    args = ["--env", "TiltedPushingMaze-v0", "--policy", "scripted", "--width", "160", "--height", "120"]
+    assert demo.main([*args, "--record", str(gif), "--snapshot", str(png)]) == 0
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == 31 and im.size == (160, 120)
+    with Image.open(png) as im:
+        assert im.size == (160, 120)
+
+
+def test_demo_cli_rejects_unknown_task() -> None:
+    out = subprocess.run([sys.executable, "-m", "tilted_envs.demo", "--env", "Nope-v0"], capture_output=True, text=True)
+    assert out.returncode == 2 and "'Nope-v0' is not registered" in out.stderr
+
+
+@pytest.mark.skipif(not os.environ.get("DISPLAY"), reason="human rendering needs a display")
+def test_human_mode_opens_the_viewer() -> None:  # pragma: no cover - needs a display
+    env = gym.make("TiltedPushing-v0", render_mode="human")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
