@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import gymnasium as gym
@@ -61,9 +64,38 @@ def test_demo_cli_rejects_unknown_task() -> None:
     assert out.returncode == 2 and "'Nope-v0' is not registered" in out.stderr
 
 
-@pytest.mark.skipif(not os.environ.get("DISPLAY"), reason="human rendering needs a display")
-def test_human_mode_opens_the_viewer() -> None:  # pragma: no cover - needs a display
-    env = gym.make("TiltedPushing-v0", render_mode="human")
-    env.reset(seed=0)
+HUMAN_EPISODE = """
+import gymnasium as gym, tilted_envs
+env = gym.make("TiltedPushing-v0", render_mode="human")
+env.reset(seed=0)
+for _ in range(3):
     env.step(env.action_space.sample())
-    env.close()
+print(type(env.unwrapped.mujoco_renderer.viewer).__name__)
+env.close()
+"""
+
+
+@pytest.fixture
+def display() -> Iterator[str]:
+    """An X display: the session's own, or a virtual one from Xvfb (CI installs it)."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    if shutil.which("Xvfb") is None:
+        pytest.skip("human rendering needs a display or Xvfb")
+    number = 90 + os.getpid() % 100
+    server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "640x480x24"], stderr=subprocess.DEVNULL)
+    time.sleep(1.0)
+    try:
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+def test_human_mode_opens_the_viewer(display: str) -> None:
+    env = {**os.environ, "DISPLAY": display, "MUJOCO_GL": "glfw"}
+    out = subprocess.run(
+        [sys.executable, "-c", HUMAN_EPISODE], env=env, capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == "WindowViewer"
