@@ -1,0 +1,82 @@
+"""Ensemble layers and normalizers of ai_agent.models."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ai_agent.models import EnsembleLinear, EnsembleMLP, RunningNormalizer
+
+
+def test_ensemble_linear_equals_a_loop_over_members() -> None:
+    torch.manual_seed(0)
+    layer = EnsembleLinear(members=5, in_features=10, out_features=7)
+    x = torch.randn(5, 33, 10)
+    out = layer(x)
+    assert out.shape == (5, 33, 7)
+    for e in range(5):
+        ref = x[e] @ layer.weight[e] + layer.bias[e]
+        torch.testing.assert_close(out[e], ref)
+
+
+def test_ensemble_linear_broadcasts_a_shared_input_to_every_member() -> None:
+    torch.manual_seed(0)
+    layer = EnsembleLinear(4, 3, 2)
+    x = torch.randn(1, 8, 3)
+    torch.testing.assert_close(layer(x), layer(x.expand(4, -1, -1)))
+
+
+def test_members_are_initialized_independently_like_nn_linear() -> None:
+    torch.manual_seed(0)
+    layer = EnsembleLinear(5, 64, 64)
+    bound = 1 / 64**0.5
+    assert layer.weight.abs().max() <= bound and layer.bias.abs().max() <= bound
+    assert not torch.allclose(layer.weight[0], layer.weight[1])
+    # Uniform on +-bound has variance bound^2 / 3.
+    assert layer.weight.var().item() == pytest.approx(bound**2 / 3, rel=0.05)
+
+
+def test_ensemble_linear_rejects_bad_shapes() -> None:
+    layer = EnsembleLinear(5, 10, 8)
+    with pytest.raises(ValueError, match=r"expects \[E=5 or 1, batch, 10\]"):
+        layer(torch.zeros(3, 2, 10))
+    with pytest.raises(ValueError, match="members must be a positive int"):
+        EnsembleLinear(0, 1, 1)
+
+
+def test_mlp_fixed_and_learned_std() -> None:
+    torch.manual_seed(0)
+    fixed = EnsembleMLP(5, 10, 8, hidden=(64, 64), fixed_std=1e-3)
+    mean, std = fixed(torch.randn(1, 16, 10))
+    assert mean.shape == std.shape == (5, 16, 8) and torch.all(std == 1e-3)
+    learned = EnsembleMLP(5, 10, 8, fixed_std=None, min_std=0.01, max_std=0.5)
+    _, std = learned(100 * torch.randn(5, 16, 10))
+    assert torch.all(std >= 0.01) and torch.all(std <= 0.5)
+    with pytest.raises(ValueError, match="activation 'nope'"):
+        EnsembleMLP(5, 10, 8, activation="nope")
+
+
+def test_normalizer_matches_numpy_over_many_batches() -> None:
+    rng = np.random.default_rng(0)
+    data = rng.normal(3.0, [0.5, 2.0, 1e-4], size=(1000, 3))
+    norm = RunningNormalizer(3, min_std=0.01)
+    for chunk in np.array_split(data, 7):
+        norm.update(chunk)
+    np.testing.assert_allclose(norm.mean, data.mean(axis=0))
+    np.testing.assert_allclose(norm.std, np.maximum(data.std(axis=0), 0.01))
+    np.testing.assert_allclose(norm.low, data.min(axis=0))
+    x = torch.tensor(data[:5])
+    torch.testing.assert_close(norm.denormalize(norm.normalize(x)), x)
+
+
+def test_normalizer_is_the_identity_before_data_and_round_trips_its_state() -> None:
+    norm = RunningNormalizer(2)
+    x = torch.randn(4, 2, dtype=torch.float64)
+    torch.testing.assert_close(norm.normalize(x), x)
+    norm.update([[1.0, 2.0], [3.0, 5.0]])
+    clone = RunningNormalizer(2)
+    clone.load_state_dict(norm.state_dict())
+    torch.testing.assert_close(clone.normalize(x), norm.normalize(x))
+    with pytest.raises(ValueError, match="non-finite"):
+        norm.update([[np.nan, 0.0]])
