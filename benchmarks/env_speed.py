@@ -1,6 +1,6 @@
 """Environment speed: env steps per second against the same MuJoCo model stepped raw.
 
-    python benchmarks/env_speed.py [--steps 6000]
+    python benchmarks/env_speed.py [--steps 2000] [--repeats 8]
 
 For each task it times `env.step` through `gymnasium.make` (wrappers included) with uniform random
 actions and resets whenever an episode ends, then, in the same process and right after, the same model
@@ -53,8 +53,8 @@ def time_raw(env: gym.Env, actions: np.ndarray) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=6000, help="control steps per timing")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=2000, help="control steps per timing")
+    parser.add_argument("--repeats", type=int, default=8)
     args = parser.parse_args()
     results = {}
     for task in TASKS:

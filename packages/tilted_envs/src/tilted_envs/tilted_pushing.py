@@ -465,18 +465,9 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         data.ctrl[:] = velocity
         mujoco.mj_step(self.model, data, nstep=self.frame_skip)
 
-        state = self._state_matrix @ np.concatenate((data.qpos, data.qvel)) + self._state_offset
-        observation = state[: self._obs_dim].astype(np.float32)
-        bx, by, bz = state[self._obs_dim :].tolist()
-        x0, x1, y0, y1 = self._target
-        success = x0 <= bx <= x1 and y0 <= by <= y1
-        reward = float(success) + self.action_weight * (1.0 - float(a @ a) / a.size)
-        info: dict[str, Any] = {"is_success": success, "ball_position": np.array((bx, by))}
-        terminated = False
-        if self._has_holes:
-            trapped = bool(bz < self._trap_depth)
-            info["trapped"] = trapped
-            terminated = trapped and self.terminate_when_trapped
+        observation, info = self._observe()
+        reward = float(info["is_success"]) + self.action_weight * (1.0 - float(a @ a) / a.size)
+        terminated = self.terminate_when_trapped and info.get("trapped", False)
         if self.render_mode == "human":
             self.render()
         return observation, reward, terminated, False, info
@@ -507,7 +498,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         if self.finger_rotation:
             qpos[self._finger_qpos[2]] = 0.0
         self.set_state(qpos, qvel)
-        return self._get_obs()
+        observation, self._reset_info = self._observe()
+        return observation
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -519,21 +511,22 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
             self._reset_options = None
 
     _reset_options: dict[str, Any] | None = None
+    _reset_info: dict[str, Any] | None = None
 
-    def _get_obs(self) -> NDArray[np.float32]:
-        state = self._state_matrix @ np.concatenate((self.data.qpos, self.data.qvel)) + self._state_offset
-        return state[: self._obs_dim].astype(np.float32)
+    def _observe(self) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """The observation and the info of the current state: one affine map of (qpos, qvel)."""
+        data = self.data
+        state = self._state_matrix @ np.concatenate((data.qpos, data.qvel)) + self._state_offset
+        bx, by, bz = state[self._obs_dim :].tolist()
+        x0, x1, y0, y1 = self._target
+        info: dict[str, Any] = {"is_success": x0 <= bx <= x1 and y0 <= by <= y1, "ball_position": np.array((bx, by))}
+        if self._has_holes:
+            info["trapped"] = bz < self._trap_depth
+        return state[: self._obs_dim].astype(np.float32), info
 
     def _get_reset_info(self) -> dict[str, Any]:
-        bx, by, bz = self.ball_position_3d().tolist()
-        x0, x1, y0, y1 = self._target
-        info: dict[str, Any] = {
-            "is_success": bool(x0 <= bx <= x1 and y0 <= by <= y1),
-            "ball_position": np.array((bx, by)),
-        }
-        if self._has_holes:
-            info["trapped"] = bool(bz < self._trap_depth)
-        return info
+        assert self._reset_info is not None
+        return self._reset_info
 
     # ------------------------------------------------------------------ helpers
     def ball_position_3d(self) -> NDArray[np.float64]:
