@@ -97,13 +97,16 @@ class EnsembleMLP(nn.Module):
         self.mean_head = EnsembleLinear(members, sizes[-1], out_features)
         self.std_head = None if fixed_std is not None else EnsembleLinear(members, sizes[-1], out_features)
         self.activation = getattr(F, activation)
+        inplace = getattr(F, activation + "_", None)
+        self._activation_ = inplace if inplace is not None else self.activation
         self.members, self.out_features = members, out_features
         self.fixed_std, self.min_std, self.max_std = fixed_std, min_std, max_std
 
     def forward(self, x: Tensor) -> tuple[Tensor, Tensor]:
         h = x
         for layer in self.hidden:
-            h = self.activation(layer(h))
+            # In place: a fresh activation tensor per layer costs more than the activation itself.
+            h = self._activation_(layer(h))
         mean = self.mean_head(h)
         if self.std_head is None:
             assert self.fixed_std is not None

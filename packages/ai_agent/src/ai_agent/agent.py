@@ -1,0 +1,214 @@
+"""The expected-free-energy MPC agent: ``act`` / ``observe`` / ``end_episode`` / ``save`` / ``load``.
+
+It works on any Gymnasium environment with 1-D Box observation and action spaces. Per step it
+normalizes the observation, plans an action sequence with CEM on the expected free energy and executes
+the first action; after each training episode it stores the episode, updates the normalizers and fits
+the ensembles. The first ``random_episodes`` episodes act uniformly at random.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from ai_agent.config import AgentConfig, make_config
+from ai_agent.models.dynamics import EnsembleDynamics
+from ai_agent.objectives.free_energy import ExpectedFreeEnergy
+from ai_agent.planning.cem import CrossEntropyPlanner
+from ai_agent.training import Episode, ModelTrainer, ReplayBuffer
+
+__all__ = ["Agent"]
+
+
+def _check_box(space: Any, name: str) -> spaces.Box:
+    if not isinstance(space, spaces.Box):
+        raise TypeError(f"{name} must be a gymnasium.spaces.Box, got {type(space).__name__}: {space}")
+    if len(space.shape) != 1:
+        raise ValueError(f"{name} must be 1-D, got shape {space.shape}")
+    return space
+
+
+class Agent:
+    """Active-inference MPC (or its non-intrinsic twin with ``config.objective.intrinsic = False``).
+
+    Args:
+        observation_space: a 1-D Box.
+        action_space: a 1-D Box with finite bounds.
+        config: an :class:`AgentConfig` or the name of a preset (``"paper"``, ``"fast"``).
+    """
+
+    def __init__(
+        self, observation_space: spaces.Space, action_space: spaces.Space, config: AgentConfig | str = "paper"
+    ) -> None:
+        obs_space = _check_box(observation_space, "observation_space")
+        act_space = _check_box(action_space, "action_space")
+        if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
+            raise ValueError(f"action_space must have finite bounds, got low={act_space.low}, high={act_space.high}")
+        self.config = make_config(config) if isinstance(config, str) else config
+        c = self.config
+        if c.random_episodes < 0:
+            raise ValueError(f"random_episodes must be >= 0, got {c.random_episodes}")
+        if c.device not in ("cpu", "cuda") and not c.device.startswith("cuda:"):
+            raise ValueError(f"device must be 'cpu' or 'cuda', got {c.device!r}")
+        if c.device.startswith("cuda") and not torch.cuda.is_available():
+            raise ValueError(f"device={c.device!r} was asked for but no CUDA device is available")
+        self.observation_space, self.action_space = obs_space, act_space
+        self.device = torch.device(c.device)
+        self.obs_size, self.action_size = obs_space.shape[0], act_space.shape[0]
+        torch.manual_seed(c.seed)
+        self.generator = torch.Generator(device=self.device).manual_seed(c.seed)
+        self.rng = np.random.default_rng(c.seed)
+
+        self.dynamics = EnsembleDynamics(self.obs_size, self.action_size, c.model).to(self.device)
+        self.trainer = ModelTrainer(self.dynamics, c.training)
+        self.planner = CrossEntropyPlanner(c.planner, self.obs_size, self.action_size, self.device)
+        low = torch.as_tensor(act_space.low, dtype=torch.float32, device=self.device)
+        high = torch.as_tensor(act_space.high, dtype=torch.float32, device=self.device)
+        self.objective = ExpectedFreeEnergy(self.dynamics, c.objective, low, high)
+        self.buffer = ReplayBuffer()
+        self.episodes_seen = 0
+        self._current: dict[str, list[np.ndarray]] = {"obs": [], "act": [], "rew": []}
+        self._planning_time = 0.0
+        self._planning_steps = 0
+        self._last_info: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ acting
+    @property
+    def exploring_randomly(self) -> bool:
+        return self.episodes_seen < self.config.random_episodes
+
+    def act(self, observation: np.ndarray, evaluation: bool = False) -> np.ndarray:
+        """The action for ``observation`` in env units (float32, within the action space)."""
+        low, high = self.action_space.low, self.action_space.high
+        if self.exploring_randomly and not evaluation:
+            return self.rng.uniform(low, high).astype(np.float32)
+        start = time.perf_counter()
+        with torch.no_grad():
+            state = self.dynamics.normalize_obs(torch.as_tensor(observation, dtype=torch.float32, device=self.device))
+
+            def objective(candidates: torch.Tensor) -> torch.Tensor:
+                return self.objective(state, candidates, evaluation=evaluation, generator=self.generator)[0]
+
+            plan, info = self.planner.plan(objective, state, self.generator, remember=not evaluation)
+        first = self.objective.to_env_actions(plan[0]).cpu().numpy()
+        self._planning_time += time.perf_counter() - start
+        self._planning_steps += 1
+        self._last_info = info
+        return np.clip(first, low, high).astype(np.float32)
+
+    def observe(
+        self,
+        observation: np.ndarray,
+        action: np.ndarray,
+        reward: float,
+        next_observation: np.ndarray,
+        evaluation: bool = False,
+    ) -> None:
+        """Record a transition; evaluation transitions are not stored."""
+        if not evaluation:
+            if not self._current["obs"]:
+                self._current["obs"].append(np.asarray(observation, dtype=np.float32))
+            self._current["obs"].append(np.asarray(next_observation, dtype=np.float32))
+            self._current["act"].append(np.asarray(action, dtype=np.float32))
+            self._current["rew"].append(np.float32(reward))
+        if self.config.objective.intrinsic and self.config.objective.posterior and not self.exploring_randomly:
+            d = self.dynamics
+            with torch.no_grad():
+                t = lambda x: torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device)  # noqa: E731
+                self.objective.observe(
+                    d.normalize_obs(t(observation)),
+                    d.normalize_action(t(action)),
+                    d.normalize_reward(t([reward])),
+                    d.normalize_obs(t(next_observation)),
+                )
+
+    def end_episode(self, evaluation: bool = False) -> dict[str, float]:
+        """Close the episode; after a training episode store it and fit the models. Returns statistics."""
+        stats = {
+            "planning_hz": self._planning_steps / self._planning_time if self._planning_time > 0 else float("nan"),
+            "planning_s": self._planning_time,
+        }
+        self._planning_time, self._planning_steps = 0.0, 0
+        self.planner.reset()
+        self.objective.start_episode()
+        if evaluation:
+            return stats
+        if not self._current["act"]:
+            raise RuntimeError("end_episode() without any observe() since the last episode")
+        episode = Episode(
+            np.stack(self._current["obs"]), np.stack(self._current["act"]), np.array(self._current["rew"])
+        )
+        self._current = {"obs": [], "act": [], "rew": []}
+        self.buffer.add(episode)
+        self.dynamics.update_normalizers(episode.observations, episode.actions, episode.rewards)
+        if not self.exploring_randomly:
+            self.objective.update_reward_weight(episode.rewards.tolist())
+        self.episodes_seen += 1
+        start = time.perf_counter()
+        fit = self.trainer.fit(self.buffer, self.rng, self.generator)
+        stats.update(fit, fit_s=time.perf_counter() - start, reward_weight=float(self.objective.reward_weight))
+        return stats
+
+    # ------------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "config": self.config.to_dict(),
+            "dynamics": self.dynamics.state_dict(),
+            "normalizers": {
+                n: getattr(self.dynamics, n).state_dict() for n in ("obs_norm", "action_norm", "reward_norm")
+            },
+            "optimizer": self.trainer.optimizer.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "cache": self.planner.cache.state_dict() if self.planner.cache is not None else None,
+            "objective": {
+                "reward_weight": self.objective.reward_weight,
+                "reward_max": self.objective._reward_max,
+                "reward_avg": self.objective._reward_avg,
+            },
+            "episodes_seen": self.episodes_seen,
+            "torch_rng": self.generator.get_state(),
+            "numpy_rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.dynamics.load_state_dict(state["dynamics"])
+        for name, value in state["normalizers"].items():
+            getattr(self.dynamics, name).load_state_dict(value)
+        self.dynamics.refresh_normalizers()
+        self.trainer.optimizer.load_state_dict(state["optimizer"])
+        self.buffer.load_state_dict(state["buffer"])
+        if self.planner.cache is not None and state["cache"] is not None:
+            self.planner.cache.load_state_dict(state["cache"])
+        o = state["objective"]
+        self.objective.reward_weight, self.objective._reward_max, self.objective._reward_avg = (
+            o["reward_weight"],
+            o["reward_max"],
+            o["reward_avg"],
+        )
+        self.episodes_seen = int(state["episodes_seen"])
+        self.generator.set_state(state["torch_rng"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+
+    def save(self, path: str | Path) -> None:
+        """Write everything needed to continue exactly where the agent is (atomically)."""
+        path = Path(path)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        torch.save(
+            {"observation_space": self.observation_space, "action_space": self.action_space, **self.state_dict()}, tmp
+        )
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path, device: str | None = None) -> Agent:
+        state = torch.load(Path(path), map_location=device or "cpu", weights_only=False)
+        config = AgentConfig.from_dict(state["config"])
+        if device is not None:
+            config.device = device
+        agent = cls(state["observation_space"], state["action_space"], config)
+        agent.load_state_dict(state)
+        return agent

@@ -1,0 +1,256 @@
+"""Typed configuration of the agent, its named presets and ``--set key=value`` overrides.
+
+Every field has a default that works; ``paper`` is the original's hyperparameters (spec AGENT.md §8.1),
+``fast`` a cheaper preset measured against it (``benchmarks/planner_speed.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+__all__ = [
+    "PRESETS",
+    "AgentConfig",
+    "ModelConfig",
+    "ObjectiveConfig",
+    "PlannerConfig",
+    "TrainingConfig",
+    "apply_overrides",
+    "make_config",
+]
+
+
+@dataclass
+class ModelConfig:
+    """The dynamics and reward ensembles (spec §1)."""
+
+    members: int = 5
+    """Ensemble size E."""
+    dynamics_hidden: tuple[int, ...] = (64, 64)
+    """Hidden widths of the transition MLP (predicts the next state as a delta in normalized space)."""
+    reward_hidden: tuple[int, ...] = (32,)
+    """Hidden widths of the reward MLP on (next state, action)."""
+    activation: str = "leaky_relu"
+    fixed_std: float | None = 1e-3
+    """Constant predictive std in normalized units (the original's 0.001); None learns a bounded std."""
+    min_std: float = 1e-3
+    max_std: float = 1.0
+    obs_min_std: float = 0.01
+    action_min_std: float = 0.01
+    reward_min_std: float = 0.1
+
+
+@dataclass
+class TrainingConfig:
+    """Model fitting after every episode (spec §2)."""
+
+    learning_rate: float = 1e-3
+    batch_episodes: int = 32
+    """Episodes (windows) per gradient step, drawn without replacement."""
+    window: int = 30
+    """Steps per training sequence (a whole 30-step episode on the tilted tasks)."""
+    max_steps: int = 600
+    """Gradient steps per episode: min(max_steps, steps_per_stored_episode * stored episodes)."""
+    steps_per_stored_episode: int = 30
+    multi_step: int = 20
+    """Levels L of the multi-step loss (1 = plain one-step NLL)."""
+    bootstrap: bool = False
+    """Give every member its own bootstrap resample of the batch (the original: the same batch)."""
+
+
+@dataclass
+class PlannerConfig:
+    """Cross-entropy method over action sequences in the [-1, 1]-scaled action space (spec §3)."""
+
+    horizon: int = 20
+    candidates: int = 500
+    elites: int = 20
+    iterations: int = 12
+    init_std: float = 1.0
+    min_std: float = 0.0
+    warm_start: bool = False
+    """Start from the previous plan shifted by one step (the original restarts from N(0, 1))."""
+    momentum: float = 0.0
+    """new = momentum * old + (1 - momentum) * elite statistic."""
+    keep_elites: float = 0.0
+    """Fraction of the previous iteration's elites carried into the next population (iCEM)."""
+    noise_beta: float = 0.0
+    """Colored-noise exponent along the horizon (0 = white; iCEM uses 2-3)."""
+    proposals: int = 500
+    """Extra iteration-0 candidates sampled around cached plans of the nearest past states (0 = off)."""
+    proposal_neighbors: int = 50
+    cache_size: int = 50_000
+
+
+@dataclass
+class ObjectiveConfig:
+    """Expected free energy: -(information gain + reward_weight * expected return) (spec §4)."""
+
+    intrinsic: bool = True
+    """False gives the non-intrinsic agent: the extrinsic term only, everything else identical."""
+    estimator: Literal["mutual_information", "lautum"] = "mutual_information"
+    leave_one_out: bool = True
+    """Mutual information with each member's own sample left out of the inner mixture (paper eq. 6)."""
+    log_likelihood_clamp: float = -1000.0
+    """Per-step, per-dimension floor of the log-likelihoods (the original's -mll)."""
+    reward_weight: float = 1e6
+    adaptive_weight: Literal["none", "max", "avg"] = "none"
+    adaptive_scale: float = 0.0
+    adaptive_gain: float = 1e-3
+    posterior: bool = True
+    """Add the within-episode posterior log-weights of the members (spec §4.3)."""
+    include_rewards: bool = True
+    """Score the predicted rewards as well as the states in the information gain."""
+
+
+@dataclass
+class AgentConfig:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
+    random_episodes: int = 1
+    """Episodes of uniform random actions before planning starts."""
+    seed: int = 0
+    device: str = "cpu"
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> AgentConfig:
+        config = cls()
+        for key, value in _flatten(data).items():
+            _set(config, key, value)
+        return config
+
+
+def _paper() -> AgentConfig:
+    return AgentConfig()
+
+
+def _fast() -> AgentConfig:
+    config = AgentConfig()
+    config.planner = PlannerConfig(
+        horizon=20,
+        candidates=200,
+        elites=20,
+        iterations=4,
+        warm_start=True,
+        momentum=0.1,
+        keep_elites=0.3,
+        noise_beta=2.0,
+        proposals=100,
+    )
+    config.training = TrainingConfig(max_steps=200, multi_step=5)
+    return config
+
+
+PRESETS = {"paper": _paper, "fast": _fast}
+
+
+def make_config(preset: str = "paper", overrides: list[str] | None = None) -> AgentConfig:
+    """A preset's config with ``key=value`` overrides (e.g. ``planner.iterations=6``) applied."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
+    config = PRESETS[preset]()
+    apply_overrides(config, overrides or [])
+    return config
+
+
+def apply_overrides(config: AgentConfig, overrides: list[str]) -> AgentConfig:
+    for item in overrides:
+        if "=" not in item:
+            raise ValueError(f"override {item!r} must look like key=value, e.g. planner.iterations=6")
+        key, raw = item.split("=", 1)
+        _set(config, key.strip(), _parse(raw.strip()))
+    return config
+
+
+def _parse(raw: str) -> Any:
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
+def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _set(config: Any, key: str, value: Any) -> None:
+    target = config
+    parts = key.split(".")
+    for part in parts[:-1]:
+        if not dataclasses.is_dataclass(target) or part not in {f.name for f in dataclasses.fields(target)}:
+            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(all_keys(config))}")
+        target = getattr(target, part)
+    fields = {f.name: f for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else {}
+    name = parts[-1]
+    if name not in fields or dataclasses.is_dataclass(getattr(target, name)):
+        raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(all_keys(config))}")
+    hint = typing.get_type_hints(type(target))[name]
+    setattr(target, name, _coerce(key, value, hint))
+
+
+def _coerce(key: str, value: Any, hint: Any) -> Any:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is Literal:
+        if value not in args:
+            raise ValueError(f"{key}={value!r} is not allowed; choose one of {', '.join(map(repr, args))}")
+        return value
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(key, value, arg)
+            except ValueError as e:
+                errors.append(str(e))
+        raise ValueError("; ".join(errors))
+    if origin is tuple:
+        if not isinstance(value, list | tuple) or not all(isinstance(v, int) for v in value):
+            raise ValueError(f"{key} must be a list of ints, e.g. [64, 64]; got {value!r}")
+        return tuple(value)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{key} must be true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{key} must be an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{key} must be a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        return str(value)
+    return value
+
+
+def all_keys(config: Any, prefix: str = "") -> list[str]:
+    keys: list[str] = []
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            keys += all_keys(value, f"{prefix}{f.name}.")
+        else:
+            keys.append(f"{prefix}{f.name}")
+    return keys

@@ -1,0 +1,176 @@
+"""Run an agent on any Gymnasium environment: episodes, evaluations, metrics, checkpoints, resume.
+
+Per training episode the loop writes one row of ``metrics.csv`` (and TensorBoard scalars when
+``tensorboard`` is installed): return, success (from ``info["is_success"]`` when the env reports it),
+evaluation return and success (every ``eval_every`` episodes, intrinsic term off), planning rate and
+time, fitting time and model loss. After every episode it checkpoints the agent, the episode index and
+the metrics so far, atomically; ``run`` on the same ``out`` folder resumes from there, and its metrics
+then equal those of an uninterrupted run with the same seed (every episode resets the env with
+``seed + episode``, and the agent's random generators are part of the checkpoint).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import torch
+
+from ai_agent.agent import Agent
+from ai_agent.config import AgentConfig
+
+__all__ = ["METRIC_FIELDS", "RunConfig", "run", "run_episode"]
+
+METRIC_FIELDS = [
+    "episode",
+    "env_steps",
+    "wall_s",
+    "return",
+    "success",
+    "eval_return",
+    "eval_success",
+    "planning_hz",
+    "planning_s",
+    "fit_s",
+    "model_loss",
+    "gradient_steps",
+    "reward_weight",
+]
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass
+class RunConfig:
+    env_id: str
+    episodes: int
+    out: Path
+    seed: int = 0
+    eval_every: int = 10
+    """Evaluate (intrinsic term off) before every training episode e with (e + 1) % eval_every == 0."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    max_episode_steps: int | None = None
+
+
+def run_episode(
+    env: gym.Env, agent: Agent, seed: int, evaluation: bool = False
+) -> tuple[float, bool, int, dict[str, float]]:
+    """One episode; returns (return, success, steps, the agent's end-of-episode statistics)."""
+    obs, _ = env.reset(seed=seed)
+    total, success, steps, done = 0.0, False, 0, False
+    while not done:
+        action = agent.act(obs, evaluation=evaluation)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        agent.observe(obs, action, float(reward), next_obs, evaluation=evaluation)
+        total += float(reward)
+        success |= bool(info.get("is_success", False))
+        steps += 1
+        obs, done = next_obs, terminated or truncated
+    return total, success, steps, agent.end_episode(evaluation=evaluation)
+
+
+def _writer(out: Path) -> Any:
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is optional
+        return None
+    return SummaryWriter(str(out / "tensorboard"))
+
+
+def run(
+    config: RunConfig,
+    agent_config: AgentConfig,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Train ``config.episodes`` episodes (resuming from ``config.out`` if it holds a checkpoint)."""
+    if config.episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {config.episodes}")
+    if config.eval_every < 1:
+        raise ValueError(f"eval_every must be >= 1, got {config.eval_every}")
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    kwargs = dict(config.env_kwargs)
+    if config.max_episode_steps is not None:
+        kwargs["max_episode_steps"] = config.max_episode_steps
+    env = gym.make(config.env_id, **kwargs)
+    checkpoint = out / CHECKPOINT
+    rows: list[dict[str, Any]] = []
+    start_episode, wall_offset, env_steps = 0, 0.0, 0
+    if checkpoint.exists():
+        state = torch.load(checkpoint, map_location=agent_config.device, weights_only=False)
+        agent = Agent(env.observation_space, env.action_space, AgentConfig.from_dict(state["agent"]["config"]))
+        agent.load_state_dict(state["agent"])
+        rows, start_episode = state["rows"], state["episode"] + 1
+        wall_offset, env_steps = state["wall_s"], state["env_steps"]
+    else:
+        agent = Agent(env.observation_space, env.action_space, agent_config)
+        (out / "config.json").write_text(
+            json.dumps({"run": _jsonable(config), "agent": agent_config.to_dict()}, indent=2)
+        )
+    writer = _writer(out)
+    started = time.perf_counter()
+    for episode in range(start_episode, config.episodes):
+        row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
+        if episode >= agent.config.random_episodes and (episode + 1) % config.eval_every == 0:
+            eval_return, eval_success, _, _ = run_episode(
+                env, agent, config.seed + 1_000_000 + episode, evaluation=True
+            )
+            row.update(eval_return=eval_return, eval_success=float(eval_success))
+        ret, success, steps, stats = run_episode(env, agent, config.seed + episode)
+        env_steps += steps
+        row.update(
+            env_steps=env_steps,
+            wall_s=wall_offset + time.perf_counter() - started,
+            success=float(success),
+            **{"return": ret},
+            **{k: stats.get(k, math.nan) for k in METRIC_FIELDS if k in stats},
+        )
+        rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
+        _write_csv(out / "metrics.csv", rows)
+        if writer is not None:
+            for key, value in rows[-1].items():
+                if key != "episode" and isinstance(value, float) and not math.isnan(value):
+                    writer.add_scalar(key, value, episode)
+            writer.flush()
+        state = {
+            "agent": agent.state_dict(),
+            "rows": rows,
+            "episode": episode,
+            "env_steps": env_steps,
+            "wall_s": rows[-1]["wall_s"],
+        }
+        tmp = checkpoint.with_suffix(".tmp")
+        torch.save(state, tmp)
+        tmp.replace(checkpoint)
+        if progress is not None:
+            progress(rows[-1])
+    if writer is not None:
+        writer.close()
+    env.close()
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    tmp.replace(path)
+
+
+def _jsonable(config: RunConfig) -> dict[str, Any]:
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(config).items()}
+
+
+def read_metrics(path: str | Path) -> list[dict[str, float]]:
+    """``metrics.csv`` as a list of rows of floats."""
+    with Path(path).open() as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]

@@ -1,0 +1,148 @@
+"""The probabilistic dynamics-and-reward ensemble, in normalized coordinates (spec AGENT.md §1).
+
+``EnsembleDynamics`` holds a transition ensemble f_e(s, a) -> next-state delta and a reward ensemble
+g_e(s', a) -> reward, both Gaussian with a fixed (or learned) std, plus the running normalizers of
+observations, actions and rewards and the observed bounds that clip imagined states.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from ai_agent.config import ModelConfig
+from ai_agent.models.ensemble import EnsembleMLP
+from ai_agent.models.normalizer import RunningNormalizer
+
+__all__ = ["EnsembleDynamics", "Rollout", "gaussian_log_prob"]
+
+_HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
+
+
+def gaussian_log_prob(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
+    """Elementwise log N(x; mean, std^2)."""
+    z = (x - mean) / std
+    return -0.5 * z * z - torch.log(std) - _HALF_LOG_2PI
+
+
+@dataclass
+class Rollout:
+    """Imagined trajectories, one per member and candidate (normalized units).
+
+    states: ``[E, N, H + 1, S]`` (index 0 is the start state); reward_mean and reward_sample: ``[E, N, H]``.
+    """
+
+    states: Tensor
+    reward_mean: Tensor
+    reward_sample: Tensor
+
+
+class EnsembleDynamics(nn.Module):
+    """Transition and reward ensembles with their normalizers.
+
+    Shapes use E = members, S = observation size, A = action size; all tensors are normalized unless a
+    name says ``raw``.
+    """
+
+    def __init__(self, obs_size: int, action_size: int, config: ModelConfig) -> None:
+        super().__init__()
+        if config.members < 1:
+            raise ValueError(f"model.members must be >= 1, got {config.members}")
+        self.obs_size, self.action_size, self.members = obs_size, action_size, config.members
+        self.config = config
+        std = dict(fixed_std=config.fixed_std, min_std=config.min_std, max_std=config.max_std)
+        self.transition = EnsembleMLP(
+            config.members, obs_size + action_size, obs_size, config.dynamics_hidden, config.activation, **std
+        )
+        self.reward = EnsembleMLP(
+            config.members, obs_size + action_size, 1, config.reward_hidden, config.activation, **std
+        )
+        self.obs_norm = RunningNormalizer(obs_size, config.obs_min_std)
+        self.action_norm = RunningNormalizer(action_size, config.action_min_std)
+        self.reward_norm = RunningNormalizer(1, config.reward_min_std)
+        # Normalizer statistics as tensors (refreshed by update_normalizers), so the hot paths do no
+        # numpy conversions.
+        for name, size in (("obs", obs_size), ("action", action_size), ("reward", 1)):
+            self.register_buffer(f"{name}_mean", torch.zeros(size))
+            self.register_buffer(f"{name}_std", torch.ones(size))
+        self.register_buffer("state_low", torch.full((obs_size,), -torch.inf))
+        self.register_buffer("state_high", torch.full((obs_size,), torch.inf))
+
+    # ------------------------------------------------------------------ normalization
+    def update_normalizers(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray) -> None:
+        """Fold one episode's raw data into the statistics and refresh the tensors and state bounds."""
+        self.obs_norm.update(obs)
+        self.action_norm.update(actions)
+        self.reward_norm.update(np.asarray(rewards).reshape(-1, 1))
+        self.refresh_normalizers()
+
+    def refresh_normalizers(self) -> None:
+        device = self.obs_mean.device
+        for name, norm in (("obs", self.obs_norm), ("action", self.action_norm), ("reward", self.reward_norm)):
+            mean = norm.mean if norm.count else np.zeros(norm.size)
+            getattr(self, f"{name}_mean").copy_(torch.as_tensor(mean, dtype=torch.float32, device=device))
+            getattr(self, f"{name}_std").copy_(torch.as_tensor(norm.std, dtype=torch.float32, device=device))
+        if self.obs_norm.count:
+            low = (self.obs_norm.low - self.obs_norm.mean) / self.obs_norm.std
+            high = (self.obs_norm.high - self.obs_norm.mean) / self.obs_norm.std
+            self.state_low.copy_(torch.as_tensor(low, dtype=torch.float32, device=device))
+            self.state_high.copy_(torch.as_tensor(high, dtype=torch.float32, device=device))
+
+    def normalize_obs(self, obs: Tensor) -> Tensor:
+        return (obs - self.obs_mean) / self.obs_std
+
+    def normalize_action(self, action: Tensor) -> Tensor:
+        return (action - self.action_mean) / self.action_std
+
+    def normalize_reward(self, reward: Tensor) -> Tensor:
+        return (reward - self.reward_mean) / self.reward_std
+
+    def denormalize_reward(self, reward: Tensor) -> Tensor:
+        return reward * self.reward_std + self.reward_mean
+
+    def clip_state(self, state: Tensor) -> Tensor:
+        return torch.clamp(state, self.state_low, self.state_high)
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        """Next-state mean and std: ``[E or 1, B, S]`` and ``[E or 1, B, A]`` -> ``[E, B, S]`` each."""
+        delta, std = self.transition(_cat_members(state, action))
+        return state + delta, std
+
+    def predict_reward(self, next_state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        """Reward mean and std for ``[E or 1, B, S]``, ``[E or 1, B, A]`` -> ``[E, B, 1]`` each."""
+        return self.reward(_cat_members(next_state, action))
+
+    def imagine(self, state: Tensor, actions: Tensor, generator: torch.Generator | None = None) -> Rollout:
+        """Roll every candidate out with every member, each member on its own sampled trajectory.
+
+        ``state``: ``[S]`` normalized start state; ``actions``: ``[N, H, A]`` normalized actions.
+        The next state is a reparametrized sample clipped to the observed bounds; the reward is scored on
+        that sampled next state (spec §4.1).
+        """
+        n, horizon, _ = actions.shape
+        members = self.members
+        eps = torch.randn(horizon, members, n, self.obs_size + 1, generator=generator, device=actions.device)
+        s = state.view(1, 1, -1).expand(members, n, -1)
+        states, reward_means, reward_samples = [s], [], []
+        for t in range(horizon):
+            a = actions[:, t].unsqueeze(0)
+            mean, std = self.predict(s, a)
+            s = self.clip_state(mean + std * eps[t, ..., :-1])
+            r_mean, r_std = self.predict_reward(s, a)
+            states.append(s)
+            reward_means.append(r_mean[..., 0])
+            reward_samples.append(r_mean[..., 0] + r_std[..., 0] * eps[t, ..., -1])
+        return Rollout(torch.stack(states, dim=2), torch.stack(reward_means, dim=2), torch.stack(reward_samples, dim=2))
+
+
+def _cat_members(x: Tensor, y: Tensor) -> Tensor:
+    """Concatenate features of two ``[E or 1, B, *]`` tensors, broadcasting the member axis."""
+    if x.shape[0] != y.shape[0]:
+        members = max(x.shape[0], y.shape[0])
+        x, y = x.expand(members, -1, -1), y.expand(members, -1, -1)
+    return torch.cat((x, y), dim=-1)

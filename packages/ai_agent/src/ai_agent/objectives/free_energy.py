@@ -1,0 +1,135 @@
+"""The expected free energy that the planner minimizes (spec AGENT.md §4.7).
+
+For a candidate action sequence a: ``G(a) = -(IG(a) + w * R(a))``, with R the expected return of the
+imagined rollouts (de-normalized reward means averaged over members, summed over the horizon, no
+discount) and IG the information gain about the model parameters. The planner maximizes ``-G``.
+In evaluation, and for the non-intrinsic agent, the value is R alone and IG is not computed.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ai_agent.config import ObjectiveConfig
+from ai_agent.models.dynamics import EnsembleDynamics, Rollout, gaussian_log_prob
+from ai_agent.objectives.information_gain import lautum_information, mutual_information
+
+__all__ = ["ExpectedFreeEnergy", "trajectory_log_likelihoods"]
+
+
+def trajectory_log_likelihoods(
+    dynamics: EnsembleDynamics,
+    rollout: Rollout,
+    actions: Tensor,
+    clamp: float | None,
+    include_rewards: bool = True,
+    chunk: int = 2048,
+) -> Tensor:
+    """``log_lik[j, i, n]``: log-likelihood of member i's imagined trajectory for candidate n under member j.
+
+    Every member scores every member's transitions (the E x E matrix of spec §4.2), teacher-forced on
+    member i's sampled states; per-step, per-dimension log-densities are floored at ``clamp`` (None: no
+    floor) and summed over dimensions and the horizon. The rows (i, n, t) are processed in chunks so
+    that each chunk's activations for all members stay in cache: on a CPU this is ~2.5x faster than one
+    pass over all rows, which is memory-bound (measured in benchmarks/planner_speed.py's profile).
+    """
+    members, n, steps, obs = rollout.states.shape
+    horizon = steps - 1
+    rows = members * n * horizon
+    inputs = rollout.states[:, :, :-1].reshape(rows, obs)
+    targets = rollout.states[:, :, 1:].reshape(rows, obs)
+    acts = actions.reshape(1, n * horizon, -1).expand(members, -1, -1).reshape(rows, -1)
+    rewards = rollout.reward_sample.reshape(rows, 1)
+    out = torch.empty(members, rows, device=actions.device)
+    for start in range(0, rows, chunk):
+        sl = slice(start, start + chunk)
+        target = targets[sl].unsqueeze(0)
+        act = acts[sl].unsqueeze(0)
+        mean, std = dynamics.predict(inputs[sl].unsqueeze(0), act)  # [E_j, c, S]
+        log_p = gaussian_log_prob(target, mean, std)
+        if clamp is not None:
+            log_p = log_p.clamp_min_(clamp)
+        total = log_p.sum(dim=-1)
+        if include_rewards:
+            r_mean, r_std = dynamics.predict_reward(target, act)
+            r_log_p = gaussian_log_prob(rewards[sl].unsqueeze(0), r_mean, r_std)[..., 0]
+            total += r_log_p.clamp_min_(clamp) if clamp is not None else r_log_p
+        out[:, sl] = total
+    return out.view(members, members, n, horizon).sum(dim=-1)
+
+
+class ExpectedFreeEnergy:
+    """Scores candidate action sequences for the planner (higher is better: ``-G``).
+
+    Args:
+        dynamics: the ensemble.
+        config: the objective's settings.
+        action_low, action_high: the env's action bounds (candidates come in [-1, 1]).
+    """
+
+    def __init__(
+        self, dynamics: EnsembleDynamics, config: ObjectiveConfig, action_low: Tensor, action_high: Tensor
+    ) -> None:
+        if config.intrinsic and dynamics.members < 2:
+            raise ValueError(
+                f"the information gain needs an ensemble of at least 2 members, got model.members={dynamics.members}"
+            )
+        self.dynamics, self.config = dynamics, config
+        self.action_low, self.action_high = action_low, action_high
+        self.reward_weight = config.reward_weight
+        self._reward_max = -float("inf")
+        self._reward_avg = 0.0
+        self.posterior_log_weights = torch.zeros(dynamics.members, device=action_low.device)
+
+    # ------------------------------------------------------------------ weights and posterior
+    def start_episode(self) -> None:
+        self.posterior_log_weights.zero_()
+
+    def update_reward_weight(self, episode_rewards: list[float]) -> None:
+        """The adaptive extrinsic weight (spec §4.7), updated once per training episode."""
+        c = self.config
+        if c.adaptive_weight == "max" and episode_rewards:
+            self._reward_max = max(self._reward_max, max(episode_rewards))
+            self.reward_weight = c.reward_weight + c.adaptive_scale * self._reward_max
+        elif c.adaptive_weight == "avg":
+            for r in episode_rewards:
+                self._reward_avg += c.adaptive_gain * (r - self._reward_avg)
+            self.reward_weight = c.reward_weight + c.adaptive_scale * self._reward_avg
+
+    @torch.no_grad()
+    def observe(self, state: Tensor, action: Tensor, reward: Tensor, next_state: Tensor) -> None:
+        """Accumulate the real transition's (unclamped) log-likelihood under each member (spec §4.3)."""
+        s, a, s2, r = (x.view(1, 1, -1) for x in (state, action, next_state, reward))
+        mean, std = self.dynamics.predict(s, a)
+        log_lik = gaussian_log_prob(s2, mean, std).sum(dim=(-1, -2))
+        r_mean, r_std = self.dynamics.predict_reward(s2, a)
+        log_lik = log_lik + gaussian_log_prob(r, r_mean, r_std).sum(dim=(-1, -2))
+        self.posterior_log_weights += log_lik.view(-1)
+        self.posterior_log_weights -= self.posterior_log_weights.max()
+
+    def to_env_actions(self, scaled: Tensor) -> Tensor:
+        return self.action_low + (scaled + 1.0) * 0.5 * (self.action_high - self.action_low)
+
+    # ------------------------------------------------------------------ scoring
+    @torch.no_grad()
+    def __call__(
+        self, state: Tensor, candidates: Tensor, evaluation: bool = False, generator: torch.Generator | None = None
+    ) -> tuple[Tensor, dict[str, Tensor]]:
+        """Values ``[N]`` of candidates ``[N, H, A]`` in [-1, 1] from the normalized state ``[S]``."""
+        dynamics = self.dynamics
+        actions = dynamics.normalize_action(self.to_env_actions(candidates))
+        rollout = dynamics.imagine(state, actions, generator)
+        extrinsic = dynamics.denormalize_reward(rollout.reward_mean.unsqueeze(-1))[..., 0].mean(dim=0).sum(dim=-1)
+        if evaluation or not self.config.intrinsic:
+            return extrinsic, {"extrinsic": extrinsic}
+        log_lik = trajectory_log_likelihoods(
+            dynamics, rollout, actions, self.config.log_likelihood_clamp, self.config.include_rewards
+        )
+        if self.config.posterior:
+            log_lik = log_lik + self.posterior_log_weights.view(-1, 1, 1)
+        if self.config.estimator == "lautum":
+            info = lautum_information(log_lik)
+        else:
+            info = mutual_information(log_lik, self.config.leave_one_out)
+        return info + self.reward_weight * extrinsic, {"extrinsic": extrinsic, "information_gain": info}

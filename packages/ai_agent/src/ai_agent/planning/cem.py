@@ -1,0 +1,150 @@
+"""Cross-entropy method over action sequences in the [-1, 1]-scaled action space (spec AGENT.md §3).
+
+The ``paper`` settings reproduce the original: a fresh N(0, 1) start every step, 12 iterations of
+500 clamped Gaussian samples, the 20 best refit with the biased std, no smoothing, the final elite
+mean returned, plus iteration-0 proposals drawn around the cached plans of the nearest past states.
+Improvements are switches of :class:`~ai_agent.config.PlannerConfig`: warm start from the shifted
+previous plan, momentum, keeping elites and colored-noise sampling (iCEM, Pinneri et al. 2020).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+from ai_agent.config import PlannerConfig
+
+__all__ = ["CrossEntropyPlanner", "PlanCache", "colored_noise"]
+
+Objective = Callable[[Tensor], Tensor]
+"""Maps candidates ``[N, H, A]`` in [-1, 1] to values ``[N]`` (higher is better)."""
+
+
+def colored_noise(
+    beta: float, shape: tuple[int, int, int], generator: torch.Generator | None, device: torch.device
+) -> Tensor:
+    """Gaussian noise ``[N, H, A]`` with power spectrum ~ 1/f^beta along H, unit variance per entry."""
+    n, horizon, actions = shape
+    if beta == 0.0 or horizon < 2:
+        return torch.randn(shape, generator=generator, device=device)
+    freqs = torch.fft.rfftfreq(horizon, device=device)
+    freqs[0] = freqs[1]
+    scale = freqs ** (-beta / 2.0)
+    spectrum = torch.randn(n, actions, freqs.numel(), 2, generator=generator, device=device)
+    spectrum = torch.view_as_complex(spectrum) * scale
+    noise = torch.fft.irfft(spectrum, n=horizon, dim=-1)  # [N, A, H]
+    noise = noise / noise.std(dim=(0, 2), keepdim=True).clamp_min(1e-8)
+    return noise.transpose(1, 2).contiguous()
+
+
+class PlanCache:
+    """A ring buffer of (state, plan mean, plan std) from past planning steps, queried by exact L2 kNN."""
+
+    def __init__(self, capacity: int, state_size: int, horizon: int, action_size: int, device: torch.device) -> None:
+        self.capacity = capacity
+        self.states = torch.zeros(capacity, state_size, device=device)
+        self.means = torch.zeros(capacity, horizon, action_size, device=device)
+        self.stds = torch.zeros(capacity, horizon, action_size, device=device)
+        self.size = 0
+        self._next = 0
+
+    def add(self, state: Tensor, mean: Tensor, std: Tensor) -> None:
+        k = self._next
+        self.states[k], self.means[k], self.stds[k] = state, mean, std
+        self._next = (k + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def nearest(self, state: Tensor, k: int) -> tuple[Tensor, Tensor]:
+        distances = torch.cdist(state.view(1, -1), self.states[: self.size]).view(-1)
+        index = torch.topk(distances, min(k, self.size), largest=False).indices
+        return self.means[index], self.stds[index]
+
+    def state_dict(self) -> dict[str, object]:
+        return {
+            "states": self.states[: self.size].clone(),
+            "means": self.means[: self.size].clone(),
+            "stds": self.stds[: self.size].clone(),
+            "next": self._next,
+        }
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        states = state["states"]
+        assert isinstance(states, Tensor)
+        n = states.shape[0]
+        self.states[:n], self.means[:n], self.stds[:n] = states, state["means"], state["stds"]  # type: ignore[assignment]
+        self.size, self._next = n, int(state["next"])  # type: ignore[arg-type]
+
+
+class CrossEntropyPlanner:
+    """CEM that returns an H x A plan; the agent executes its first action (MPC).
+
+    Args:
+        config: the planner's settings.
+        state_size, action_size: for the plan cache and the plan shape.
+        device: where samples live.
+    """
+
+    def __init__(self, config: PlannerConfig, state_size: int, action_size: int, device: torch.device) -> None:
+        c = config
+        if not (c.horizon >= 1 and c.candidates >= 2 and 1 <= c.elites <= c.candidates and c.iterations >= 1):
+            raise ValueError(
+                "planner needs horizon >= 1, candidates >= 2, 1 <= elites <= candidates and iterations >= 1; "
+                f"got horizon={c.horizon}, candidates={c.candidates}, elites={c.elites}, iterations={c.iterations}"
+            )
+        if not 0.0 <= c.momentum < 1.0 or not 0.0 <= c.keep_elites <= 1.0:
+            raise ValueError(
+                f"planner.momentum must be in [0, 1) and keep_elites in [0, 1], got {c.momentum}, {c.keep_elites}"
+            )
+        self.config, self.action_size, self.device = c, action_size, device
+        self.cache = PlanCache(c.cache_size, state_size, c.horizon, action_size, device) if c.proposals > 0 else None
+        self._previous: Tensor | None = None
+
+    def reset(self) -> None:
+        """Forget the previous plan (call at episode start)."""
+        self._previous = None
+
+    def plan(
+        self, objective: Objective, state: Tensor, generator: torch.Generator | None = None, remember: bool = True
+    ) -> tuple[Tensor, dict[str, float]]:
+        """Optimize an action sequence ``[H, A]`` for ``objective`` from ``state`` (used for the cache)."""
+        c, shape = self.config, (self.config.horizon, self.action_size)
+        mean = torch.zeros(shape, device=self.device)
+        if c.warm_start and self._previous is not None:
+            mean = torch.cat((self._previous[1:], torch.zeros(1, self.action_size, device=self.device)))
+        std = torch.full(shape, c.init_std, device=self.device)
+        kept: Tensor | None = None
+        best_value = -torch.inf
+        for it in range(c.iterations):
+            noise = colored_noise(c.noise_beta, (c.candidates, *shape), generator, self.device)
+            samples = [mean + std * noise]
+            if it == 0 and self.cache is not None and self.cache.size > 0:
+                samples.append(self._proposals(state, generator))
+            if kept is not None:
+                samples.append(kept)
+            candidates = torch.cat(samples).clamp(-1.0, 1.0)
+            values = objective(candidates)
+            values = torch.nan_to_num(values, nan=-torch.inf)
+            top = torch.topk(values, c.elites).indices
+            elites = candidates[top]
+            best_value = max(best_value, float(values[top[0]]))
+            new_mean, new_std = elites.mean(dim=0), elites.std(dim=0, unbiased=False)
+            mean = c.momentum * mean + (1.0 - c.momentum) * new_mean
+            std = (c.momentum * std + (1.0 - c.momentum) * new_std).clamp_min(c.min_std)
+            if c.keep_elites > 0:
+                kept = elites[: max(1, round(c.keep_elites * c.elites))]
+        plan = mean.clamp(-1.0, 1.0)
+        self._previous = plan
+        if remember and self.cache is not None:
+            self.cache.add(state, plan, std)
+        return plan, {"best_value": best_value, "elite_std": float(std.mean())}
+
+    def _proposals(self, state: Tensor, generator: torch.Generator | None) -> Tensor:
+        assert self.cache is not None
+        c = self.config
+        means, stds = self.cache.nearest(state, c.proposal_neighbors)
+        repeat = -(-c.proposals // means.shape[0])
+        means = means.repeat(repeat, 1, 1)[: c.proposals]
+        stds = stds.repeat(repeat, 1, 1)[: c.proposals]
+        return means + stds * torch.randn(means.shape, generator=generator, device=self.device)

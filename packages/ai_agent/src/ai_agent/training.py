@@ -1,0 +1,158 @@
+"""Model fitting: a replay buffer of whole episodes and the multi-step Gaussian NLL (spec AGENT.md §2).
+
+The loss rolls each training window out for L levels: level k predicts o_k..o_W from level k-1's
+states, which are the model's own reparametrized samples, *detached* and clipped (no backpropagation
+through time; each level trains one step given the model's earlier predictions). Weights: 0.5 for
+the one-step terms and 0.5 / (L - 1) for each deeper level (states); 0.5 for the reward on the real next
+states and 0.5 / L on each level's predicted states. Terms are summed over time and dimensions,
+averaged over the batch and the members. With L = 1 it is the plain one-step NLL.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ai_agent.config import TrainingConfig
+from ai_agent.models.dynamics import EnsembleDynamics, gaussian_log_prob
+
+__all__ = ["Episode", "ModelTrainer", "ReplayBuffer", "multi_step_loss"]
+
+
+@dataclass
+class Episode:
+    """One episode of raw data: observations ``[T + 1, S]``, actions ``[T, A]``, rewards ``[T]``."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = len(self.actions)
+        if self.observations.shape[0] != t + 1 or self.rewards.shape != (t,):
+            raise ValueError(
+                f"an episode needs T + 1 observations, T actions and T rewards; got {self.observations.shape[0]}, "
+                f"{t} and {self.rewards.shape}"
+            )
+
+
+class ReplayBuffer:
+    """Whole episodes, kept in insertion order (the original's capacity never wraps)."""
+
+    def __init__(self) -> None:
+        self.episodes: list[Episode] = []
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    def add(self, episode: Episode) -> None:
+        self.episodes.append(episode)
+
+    def sample_windows(self, batch: int, window: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """``batch`` windows of ``window`` steps from distinct episodes (without replacement).
+
+        Returns observations ``[B, W + 1, S]``, actions ``[B, W, A]``, rewards ``[B, W]``. Episodes shorter
+        than the window are skipped; a window starts at a uniformly drawn step.
+        """
+        eligible = [e for e in self.episodes if len(e.actions) >= window]
+        if not eligible:
+            raise ValueError(f"no stored episode has at least training.window={window} steps")
+        chosen = rng.choice(len(eligible), size=min(batch, len(eligible)), replace=False)
+        obs, act, rew = [], [], []
+        for k in chosen:
+            e = eligible[k]
+            start = int(rng.integers(0, len(e.actions) - window + 1))
+            obs.append(e.observations[start : start + window + 1])
+            act.append(e.actions[start : start + window])
+            rew.append(e.rewards[start : start + window])
+        return np.stack(obs), np.stack(act), np.stack(rew)
+
+    def state_dict(self) -> dict[str, object]:
+        return {"episodes": [(e.observations, e.actions, e.rewards) for e in self.episodes]}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        self.episodes = [Episode(o, a, r) for o, a, r in state["episodes"]]  # type: ignore[union-attr]
+
+
+def multi_step_loss(
+    dynamics: EnsembleDynamics,
+    obs: Tensor,
+    actions: Tensor,
+    rewards: Tensor,
+    levels: int,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """The multi-step NLL of normalized windows: obs ``[E or 1, B, W + 1, S]``, actions ``[E or 1, B, W, A]``,
+    rewards ``[E or 1, B, W]``. Returns a scalar (mean over members and batch)."""
+    members = dynamics.members
+    obs = obs.expand(members, -1, -1, -1)
+    actions = actions.expand(members, -1, -1, -1)
+    rewards = rewards.expand(members, -1, -1)
+    e, b, w1, s = obs.shape
+    w = w1 - 1
+    levels = min(levels, w)
+    total = torch.zeros(e, b, device=obs.device)
+    # Reward on the real next states.
+    r_mean, r_std = dynamics.predict_reward(obs[:, :, 1:].reshape(e, -1, s), actions.reshape(e, b * w, -1))
+    total = total + 0.5 * gaussian_log_prob(rewards.reshape(e, -1), r_mean[..., 0], r_std[..., 0]).view(e, b, w).sum(-1)
+    inputs = obs[:, :, :-1]  # level 0: the real o_0 .. o_{W-1}
+    for k in range(1, levels + 1):
+        acts = actions[:, :, k - 1 :]  # a_{k-1} .. a_{W-1}
+        n = acts.shape[2]
+        mean, std = dynamics.predict(inputs.reshape(e, b * n, s), acts.reshape(e, b * n, -1))
+        target = obs[:, :, k:].reshape(e, b * n, s)
+        state_weight = 0.5 if k == 1 else 0.5 / (levels - 1)
+        total = total + state_weight * gaussian_log_prob(target, mean, std).sum(-1).view(e, b, n).sum(-1)
+        sample = mean + std * torch.randn(mean.shape, generator=generator, device=mean.device)
+        predicted = dynamics.clip_state(sample.detach())
+        r_mean, r_std = dynamics.predict_reward(predicted, acts.reshape(e, b * n, -1))
+        r_log_p = gaussian_log_prob(rewards[:, :, k - 1 :].reshape(e, -1), r_mean[..., 0], r_std[..., 0])
+        total = total + (0.5 / levels) * r_log_p.view(e, b, n).sum(-1)
+        inputs = predicted.view(e, b, n, s)[:, :, :-1]
+    return -total.mean()
+
+
+class ModelTrainer:
+    """Adam on the multi-step loss; every member on the same batch unless ``bootstrap``."""
+
+    def __init__(self, dynamics: EnsembleDynamics, config: TrainingConfig) -> None:
+        if config.multi_step < 1 or config.window < 1 or config.batch_episodes < 1:
+            raise ValueError(
+                "training needs multi_step >= 1, window >= 1 and batch_episodes >= 1; got "
+                f"{config.multi_step}, {config.window}, {config.batch_episodes}"
+            )
+        self.dynamics, self.config = dynamics, config
+        self.optimizer = torch.optim.Adam(dynamics.parameters(), lr=config.learning_rate)
+
+    def fit(
+        self, buffer: ReplayBuffer, rng: np.random.Generator, generator: torch.Generator | None
+    ) -> dict[str, float]:
+        """Gradient steps after an episode: min(max_steps, steps_per_stored_episode * |buffer|)."""
+        c, d = self.config, self.dynamics
+        steps = min(c.max_steps, c.steps_per_stored_episode * len(buffer))
+        device = d.obs_mean.device
+        losses = []
+        for _ in range(steps):
+            obs, act, rew = buffer.sample_windows(c.batch_episodes, c.window, rng)
+            obs_t = d.normalize_obs(torch.as_tensor(obs, dtype=torch.float32, device=device))
+            act_t = d.normalize_action(torch.as_tensor(act, dtype=torch.float32, device=device))
+            rew_t = d.normalize_reward(torch.as_tensor(rew, dtype=torch.float32, device=device).unsqueeze(-1))[..., 0]
+            if c.bootstrap:
+                index = torch.as_tensor(rng.integers(0, obs.shape[0], size=(d.members, obs.shape[0])), device=device)
+                obs_t, act_t, rew_t = obs_t[index], act_t[index], rew_t[index]
+            else:
+                obs_t, act_t, rew_t = obs_t.unsqueeze(0), act_t.unsqueeze(0), rew_t.unsqueeze(0)
+            loss = multi_step_loss(d, obs_t, act_t, rew_t, c.multi_step, generator)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            losses.append(float(loss.detach()))
+        return {
+            "gradient_steps": float(steps),
+            "model_loss": float(np.mean(losses)) if losses else float("nan"),
+            "model_loss_first": losses[0] if losses else float("nan"),
+            "model_loss_last": losses[-1] if losses else float("nan"),
+        }

@@ -1,0 +1,176 @@
+"""The agent, its loop, checkpoints and command line, on a tiny toy task."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from ai_agent import Agent, make_config
+from ai_agent.loop import METRIC_FIELDS, RunConfig, read_metrics, run
+
+from .toy_env import ENV_ID
+
+ROOT = Path(__file__).resolve().parents[2]
+# Small enough to run in a second or two per episode on a 2-core machine.
+SMALL = [
+    "planner.horizon=6",
+    "planner.candidates=64",
+    "planner.elites=8",
+    "planner.iterations=3",
+    "planner.proposals=16",
+    "planner.proposal_neighbors=4",
+    "training.window=12",
+    "training.multi_step=3",
+    "training.max_steps=60",
+    "training.steps_per_stored_episode=20",
+    "model.dynamics_hidden=[32, 32]",
+    "model.reward_hidden=[16]",
+    "model.fixed_std=0.01",
+    "objective.reward_weight=100.0",
+]
+TIMING = {"wall_s", "planning_hz", "planning_s", "fit_s"}
+
+
+def small_config(intrinsic: bool = False, seed: int = 0) -> object:
+    config = make_config("paper", SMALL)
+    config.objective.intrinsic = intrinsic
+    config.seed = seed
+    return config
+
+
+def test_extrinsic_agent_learns_the_toy_task(tmp_path: Path) -> None:
+    rows = run(RunConfig(ENV_ID, episodes=5, out=tmp_path, eval_every=2), small_config())
+    assert rows[0]["return"] < -6  # the random first episode
+    assert max(r["return"] for r in rows[2:]) > -4.0, [round(r["return"], 2) for r in rows]
+
+
+def test_intrinsic_agent_runs_and_reports_information_gain(tmp_path: Path) -> None:
+    rows = run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2), small_config(intrinsic=True))
+    assert len(rows) == 3 and not math.isnan(rows[1]["eval_return"])
+    assert all(math.isfinite(r["return"]) for r in rows)
+    assert (tmp_path / "config.json").exists() and list((tmp_path / "tensorboard").iterdir())
+
+
+def _strip(rows: list[dict[str, float]]) -> list[dict[str, float]]:
+    # NaN (no evaluation that episode) compares unequal to itself: map it to None.
+    return [{k: None if v != v else v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+def test_seeded_runs_are_reproducible(tmp_path: Path) -> None:
+    a = run(RunConfig(ENV_ID, episodes=3, out=tmp_path / "a", eval_every=2), small_config(True, seed=3))
+    b = run(RunConfig(ENV_ID, episodes=3, out=tmp_path / "b", eval_every=2), small_config(True, seed=3))
+    assert _strip(a) == _strip(b)
+    assert set(a[0]) == set(METRIC_FIELDS)
+
+
+def _cli(out: Path, episodes: int) -> list[str]:
+    sets = [arg for item in SMALL for arg in ("--set", item)]
+    return [
+        sys.executable,
+        "-m",
+        "ai_agent",
+        "train",
+        "--env",
+        ENV_ID,
+        "--import",
+        "tests.ai_agent.toy_env",
+        "--episodes",
+        str(episodes),
+        "--preset",
+        "paper",
+        "--seed",
+        "1",
+        "--out",
+        str(out),
+        "--eval-every",
+        "2",
+        "--threads",
+        "1",
+        *sets,
+    ]
+
+
+@pytest.mark.slow
+def test_sigkill_and_resume_gives_the_uninterrupted_metrics(tmp_path: Path) -> None:
+    episodes = 6
+    reference = tmp_path / "reference"
+    subprocess.run(_cli(reference, episodes), check=True, cwd=ROOT, capture_output=True)
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(_cli(killed, episodes), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        metrics = killed / "metrics.csv"
+        if metrics.exists() and len(metrics.read_text().splitlines()) >= 4:  # header + 3 episodes
+            break
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = len(read_metrics(killed / "metrics.csv"))
+    assert 3 <= done_before < episodes
+    out = subprocess.run(_cli(killed, episodes), check=True, cwd=ROOT, capture_output=True, text=True)
+    assert "done: 6 episodes" in out.stdout
+    assert _strip(read_metrics(killed / "metrics.csv")) == _strip(read_metrics(reference / "metrics.csv"))
+
+
+def test_save_and_load_continue_identically(tmp_path: Path) -> None:
+    env = gym.make(ENV_ID)
+    agent = Agent(env.observation_space, env.action_space, small_config(True))
+    for ep in range(2):
+        obs, _ = env.reset(seed=ep)
+        for _ in range(12):
+            a = agent.act(obs)
+            nxt, r, *_ = env.step(a)
+            agent.observe(obs, a, r, nxt)
+            obs = nxt
+        agent.end_episode()
+    agent.save(tmp_path / "agent.pt")
+    clone = Agent.load(tmp_path / "agent.pt")
+    obs, _ = env.reset(seed=9)
+    np.testing.assert_array_equal(agent.act(obs), clone.act(obs))
+
+
+def test_bad_spaces_and_configs_get_clear_errors() -> None:
+    box = gym.spaces.Box(-1.0, 1.0, (2,))
+    with pytest.raises(TypeError, match=r"action_space must be a gymnasium\.spaces\.Box, got Discrete"):
+        Agent(box, gym.spaces.Discrete(3))
+    config = make_config("paper", ["model.members=1"])
+    with pytest.raises(ValueError, match=r"at least 2 members, got model\.members=1"):
+        Agent(box, box, config)
+    with pytest.raises(ValueError, match=r"unknown config key 'planner\.itrations'"):
+        make_config("paper", ["planner.itrations=3"])
+    with pytest.raises(ValueError, match=r"planner\.iterations must be an integer"):
+        make_config("paper", ["planner.iterations=many"])
+    with pytest.raises(ValueError, match=r"objective\.estimator='kl' is not allowed"):
+        make_config("paper", ["objective.estimator=kl"])
+    with pytest.raises(ValueError, match=r"unknown preset 'turbo'; allowed: paper, fast"):
+        make_config("turbo")
+    with pytest.raises(ValueError, match="finite bounds"):
+        Agent(box, gym.spaces.Box(-np.inf, np.inf, (1,)))
+
+
+def test_cli_rejects_bad_input(tmp_path: Path) -> None:
+    base = [sys.executable, "-m", "ai_agent", "train", "--out", str(tmp_path)]
+    out = subprocess.run([*base, "--env", "NoSuchEnv-v0"], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2 and "'NoSuchEnv-v0' is not a registered Gymnasium id" in out.stderr
+    out = subprocess.run(
+        [*base, "--env", "Pendulum-v1", "--set", "planner.x=1"], capture_output=True, text=True, cwd=ROOT
+    )
+    assert out.returncode == 2 and "unknown config key 'planner.x'" in out.stderr
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_runs_on_cuda(tmp_path: Path) -> None:  # pragma: no cover - needs a GPU
+    config = small_config(True)
+    config.device = "cuda"
+    rows = run(RunConfig(ENV_ID, episodes=2, out=tmp_path, eval_every=1), config)
+    assert len(rows) == 2

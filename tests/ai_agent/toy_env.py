@@ -1,0 +1,38 @@
+"""A tiny continuous-control task for the agent's tests: drive a point on a line to x = 1.
+
+Observation (x, v), action a in [-1, 1]: v' = a / 2, x' = x + 0.25 v'; reward -(x' - 1)^2; 12 steps.
+Random actions return about -11; driving straight to the goal about -2.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class LineEnv(gym.Env):
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(-5.0, 5.0, (2,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._x = 0.0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self._x = float(self.np_random.uniform(-0.1, 0.1))
+        return np.array([self._x, 0.0], dtype=np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        v = float(np.clip(action, -1.0, 1.0)[0]) / 2.0
+        self._x += 0.25 * v
+        reward = -((self._x - 1.0) ** 2)
+        return np.array([self._x, v], dtype=np.float32), reward, False, False, {"is_success": abs(self._x - 1) < 0.05}
+
+
+ENV_ID = "AiAgentTestLine-v0"
+if ENV_ID not in gym.registry:
+    gym.register(ENV_ID, entry_point=LineEnv, max_episode_steps=12)
