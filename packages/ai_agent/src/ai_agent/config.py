@@ -80,6 +80,8 @@ class PlannerConfig:
     """Fraction of the previous iteration's elites carried into the next population (iCEM)."""
     noise_beta: float = 0.0
     """Colored-noise exponent along the horizon (0 = white; iCEM uses 2-3)."""
+    population_decay: float = 1.0
+    """Iteration i samples candidates / decay^i new candidates (at least 2 * elites; iCEM)."""
     proposals: int = 500
     """Extra iteration-0 candidates sampled around cached plans of the nearest past states (0 = off)."""
     proposal_neighbors: int = 50
@@ -137,14 +139,20 @@ def _paper() -> AgentConfig:
 
 
 def _fast() -> AgentConfig:
+    """Cheaper planning and fitting, measured against ``paper`` by benchmarks/planner_speed.py.
+
+    iCEM-style: 10 iterations with a population that shrinks by 1.3 per iteration (300 -> 28, about 1,200
+    candidates instead of 6,500), colored noise, 30 % of the elites kept, warm start from the shifted
+    previous plan, 100 cached-plan proposals; fitting with 200 gradient steps of a 5-level loss.
+    """
     config = AgentConfig()
     config.planner = PlannerConfig(
         horizon=20,
-        candidates=200,
+        candidates=300,
         elites=20,
-        iterations=4,
+        iterations=10,
+        population_decay=1.3,
         warm_start=True,
-        momentum=0.1,
         keep_elites=0.3,
         noise_beta=2.0,
         proposals=100,

@@ -93,6 +93,8 @@ class CrossEntropyPlanner:
                 "planner needs horizon >= 1, candidates >= 2, 1 <= elites <= candidates and iterations >= 1; "
                 f"got horizon={c.horizon}, candidates={c.candidates}, elites={c.elites}, iterations={c.iterations}"
             )
+        if c.population_decay < 1.0:
+            raise ValueError(f"planner.population_decay must be >= 1, got {c.population_decay}")
         if not 0.0 <= c.momentum < 1.0 or not 0.0 <= c.keep_elites <= 1.0:
             raise ValueError(
                 f"planner.momentum must be in [0, 1) and keep_elites in [0, 1], got {c.momentum}, {c.keep_elites}"
@@ -117,7 +119,8 @@ class CrossEntropyPlanner:
         kept: Tensor | None = None
         best_value = -torch.inf
         for it in range(c.iterations):
-            noise = colored_noise(c.noise_beta, (c.candidates, *shape), generator, self.device)
+            population = max(2 * c.elites, round(c.candidates / c.population_decay**it))
+            noise = colored_noise(c.noise_beta, (population, *shape), generator, self.device)
             samples = [mean + std * noise]
             if it == 0 and self.cache is not None and self.cache.size > 0:
                 samples.append(self._proposals(state, generator))

@@ -1,0 +1,109 @@
+"""CEM, the E x E trajectory likelihoods and the multi-step loss, against slow references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ai_agent.config import ModelConfig, PlannerConfig
+from ai_agent.models import EnsembleDynamics, gaussian_log_prob
+from ai_agent.objectives import trajectory_log_likelihoods
+from ai_agent.planning import CrossEntropyPlanner, colored_noise
+from ai_agent.training import multi_step_loss
+
+
+def _dynamics(members: int = 3, obs: int = 3, act: int = 2, std: float | None = 0.05) -> EnsembleDynamics:
+    torch.manual_seed(0)
+    d = EnsembleDynamics(
+        obs, act, ModelConfig(members=members, dynamics_hidden=(16,), reward_hidden=(8,), fixed_std=std)
+    )
+    rng = np.random.default_rng(0)
+    d.update_normalizers(rng.normal(size=(50, obs)), rng.normal(size=(50, act)), rng.normal(size=50))
+    return d
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [{}, {"warm_start": True, "momentum": 0.2}, {"keep_elites": 0.3, "noise_beta": 2.0, "population_decay": 1.3}],
+)
+def test_cem_finds_the_optimum_of_a_known_objective(overrides: dict[str, float]) -> None:
+    target = torch.tensor([[0.5, -0.3]]).repeat(5, 1)
+    config = PlannerConfig(horizon=5, candidates=200, elites=20, iterations=8, proposals=0, **overrides)
+    planner = CrossEntropyPlanner(config, state_size=1, action_size=2, device=torch.device("cpu"))
+    g = torch.Generator().manual_seed(0)
+    plan, info = planner.plan(lambda c: -((c - target) ** 2).sum(dim=(1, 2)), torch.zeros(1), g)
+    assert plan.shape == (5, 2)
+    torch.testing.assert_close(plan, target, atol=0.05, rtol=0)
+    assert info["best_value"] > -0.05
+
+
+def test_cem_proposals_come_from_the_nearest_cached_plans() -> None:
+    config = PlannerConfig(horizon=3, candidates=20, elites=5, iterations=1, proposals=40, proposal_neighbors=1)
+    planner = CrossEntropyPlanner(config, state_size=2, action_size=1, device=torch.device("cpu"))
+    assert planner.cache is not None
+    planner.cache.add(torch.tensor([0.0, 0.0]), torch.full((3, 1), 0.9), torch.zeros(3, 1))
+    planner.cache.add(torch.tensor([5.0, 5.0]), torch.full((3, 1), -0.9), torch.zeros(3, 1))
+    seen: list[torch.Tensor] = []
+
+    def objective(c: torch.Tensor) -> torch.Tensor:
+        seen.append(c)
+        return -(c - 0.9).abs().sum(dim=(1, 2))
+
+    plan, _ = planner.plan(objective, torch.tensor([0.1, -0.1]), torch.Generator().manual_seed(0), remember=False)
+    assert seen[0].shape[0] == 60 and torch.all(seen[0][20:] == 0.9)  # 40 proposals of the near plan
+    torch.testing.assert_close(plan, torch.full((3, 1), 0.9))
+
+
+def test_colored_noise_has_unit_variance_and_long_correlations() -> None:
+    g = torch.Generator().manual_seed(0)
+    white = colored_noise(0.0, (4000, 20, 1), g, torch.device("cpu"))
+    pink = colored_noise(2.0, (4000, 20, 1), g, torch.device("cpu"))
+    assert white.std().item() == pytest.approx(1.0, abs=0.02) and pink.std().item() == pytest.approx(1.0, abs=0.02)
+    lag1 = lambda x: float(torch.corrcoef(torch.stack([x[:, :-1].flatten(), x[:, 1:].flatten()]))[0, 1])  # noqa: E731
+    assert abs(lag1(white)) < 0.05 and lag1(pink) > 0.5
+
+
+def test_trajectory_log_likelihoods_equal_a_loop_over_member_pairs() -> None:
+    d = _dynamics()
+    g = torch.Generator().manual_seed(1)
+    actions = torch.randn(4, 6, 2, generator=g)
+    rollout = d.imagine(torch.zeros(3), actions, g)
+    got = trajectory_log_likelihoods(d, rollout, actions, clamp=-30.0, chunk=7)
+    want = torch.zeros(3, 3, 4)
+    for j in range(3):
+        for i in range(3):
+            for t in range(6):
+                s, s2 = rollout.states[i, :, t], rollout.states[i, :, t + 1]
+                x = torch.cat((s, actions[:, t]), dim=-1)
+                mean, std = d.transition(x.unsqueeze(0))
+                lp = gaussian_log_prob(s2, s + mean[j], std[j]).clamp_min(-30.0).sum(-1)
+                r_mean, r_std = d.reward(torch.cat((s2, actions[:, t]), dim=-1).unsqueeze(0))
+                lp = lp + gaussian_log_prob(rollout.reward_sample[i, :, t], r_mean[j, :, 0], r_std[j, :, 0]).clamp_min(
+                    -30.0
+                )
+                want[j, i] += lp
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-4)
+
+
+def test_multi_step_loss_with_one_level_is_the_one_step_nll() -> None:
+    d = _dynamics()
+    g = torch.Generator().manual_seed(2)
+    obs, act, rew = (
+        torch.randn(1, 4, 9, 3, generator=g),
+        torch.randn(1, 4, 8, 2, generator=g),
+        torch.randn(1, 4, 8, generator=g),
+    )
+    loss = multi_step_loss(d, obs, act, rew, levels=1, generator=torch.Generator().manual_seed(5))
+    # Reference, written out: 0.5 x state NLL + 0.5 x reward NLL on the real next states + 0.5 / 1 x reward
+    # NLL on the detached sampled predictions (the same noise), summed over time, averaged over windows/members.
+    x, a = obs[:, :, :-1].reshape(1, -1, 3), act.reshape(1, -1, 2)
+    mean, std = d.predict(x, a)
+    states = gaussian_log_prob(obs[:, :, 1:].reshape(1, -1, 3), mean, std).sum(-1)
+    r_mean, r_std = d.predict_reward(obs[:, :, 1:].reshape(1, -1, 3), a)
+    real_r = gaussian_log_prob(rew.reshape(1, -1), r_mean[..., 0], r_std[..., 0])
+    sample = d.clip_state(mean + std * torch.randn(mean.shape, generator=torch.Generator().manual_seed(5)))
+    p_mean, p_std = d.predict_reward(sample, a)
+    pred_r = gaussian_log_prob(rew.reshape(1, -1), p_mean[..., 0], p_std[..., 0])
+    per_window = (0.5 * states + 0.5 * real_r + 0.5 * pred_r).view(3, 4, 8).sum(-1)
+    torch.testing.assert_close(loss, -per_window.mean())
