@@ -143,7 +143,8 @@ def _fast() -> AgentConfig:
 
     iCEM-style: 10 iterations with a population that shrinks by 1.3 per iteration (300 -> 28, about 1,200
     candidates instead of 6,500), colored noise, 30 % of the elites kept, warm start from the shifted
-    previous plan, 100 cached-plan proposals; fitting with 200 gradient steps of a 5-level loss.
+    previous plan, 100 cached-plan proposals; fitting with 150 gradient steps of 16 windows and a 5-level
+    loss.
     """
     config = AgentConfig()
     config.planner = PlannerConfig(
@@ -157,7 +158,7 @@ def _fast() -> AgentConfig:
         noise_beta=2.0,
         proposals=100,
     )
-    config.training = TrainingConfig(max_steps=200, multi_step=5)
+    config.training = TrainingConfig(batch_episodes=16, max_steps=150, multi_step=5)
     return config
 
 
