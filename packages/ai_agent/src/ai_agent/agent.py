@@ -60,6 +60,7 @@ class Agent:
         self.observation_space, self.action_space = obs_space, act_space
         self.device = torch.device(c.device)
         self.obs_size, self.action_size = obs_space.shape[0], act_space.shape[0]
+        # Parameter initialization draws from torch's global generator; everything after from our own.
         torch.manual_seed(c.seed)
         self.generator = torch.Generator(device=self.device).manual_seed(c.seed)
         self.rng = np.random.default_rng(c.seed)

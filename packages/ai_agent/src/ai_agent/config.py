@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import types
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -221,7 +222,7 @@ def _coerce(key: str, value: Any, hint: Any) -> Any:
         if value not in args:
             raise ValueError(f"{key}={value!r} is not allowed; choose one of {', '.join(map(repr, args))}")
         return value
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
         errors = []
