@@ -59,9 +59,16 @@ class RunConfig:
 
 
 def run_episode(
-    env: gym.Env, agent: Agent, seed: int, evaluation: bool = False
+    env: gym.Env,
+    agent: Agent,
+    seed: int,
+    evaluation: bool = False,
+    on_step: Callable[[dict[str, Any]], None] | None = None,
 ) -> tuple[float, bool, int, dict[str, float]]:
-    """One episode; returns (return, success, steps, the agent's end-of-episode statistics)."""
+    """One episode; returns (return, success, steps, the agent's end-of-episode statistics).
+
+    ``on_step(info)`` sees every step's ``info`` (e.g. to record task-specific quantities).
+    """
     obs, _ = env.reset(seed=seed)
     total, success, steps, done = 0.0, False, 0, False
     while not done:
@@ -70,6 +77,8 @@ def run_episode(
         agent.observe(obs, action, float(reward), next_obs, evaluation=evaluation)
         total += float(reward)
         success |= bool(info.get("is_success", False))
+        if on_step is not None:
+            on_step(info)
         steps += 1
         obs, done = next_obs, terminated or truncated
     return total, success, steps, agent.end_episode(evaluation=evaluation)
