@@ -29,8 +29,15 @@ format: install
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-# The main job. Until the agent comparison lands (baselines issue), it runs the environment benchmark.
-bench: env-speed
+# The main job: the three agents on both tasks, resumable, report in runs/<bench-id>/report.md.
+# make bench PRESET=smoke|default|paper SEEDS=2 AGENTS=ai,sac TASKS=TiltedPushing-v0 BENCH_ID=mine ARGS="--set episodes=20"
+PRESET   ?= default
+BENCH_ID ?= $(PRESET)
+BENCH_ARGS := --preset $(PRESET) --out runs/$(BENCH_ID) $(if $(SEEDS),--seeds $(SEEDS)) \
+	$(if $(AGENTS),--agents $(AGENTS)) $(if $(TASKS),--tasks $(TASKS)) $(ARGS)
+
+bench: install
+	$(BIN)/python -m baselines.bench $(BENCH_ARGS)
 
 env-speed: install
 	$(BIN)/python benchmarks/env_speed.py

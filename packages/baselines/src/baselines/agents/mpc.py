@@ -1,0 +1,63 @@
+"""The two MPC agents: active inference (``ai``) and the same agent without the information term."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ai_agent import Agent
+from ai_agent.config import AgentConfig
+from ai_agent.loop import run_episode
+from baselines.agents.base import EpisodeResult
+
+__all__ = ["MPCTrainer"]
+
+AGENT_FILE = "agent.pt"
+
+
+class MPCTrainer:
+    """Runs an :class:`ai_agent.Agent` episode by episode; ``config.objective.intrinsic`` picks the variant."""
+
+    def __init__(self, task: str, config: AgentConfig, render_size: int = 320) -> None:
+        self.task, self.render_size = task, render_size
+        self.env = gym.make(task)
+        self.agent = Agent(self.env.observation_space, self.env.action_space, config)
+
+    def train_episode(self, seed: int) -> EpisodeResult:
+        positions: list[np.ndarray] = []
+        ret, success, steps, stats = run_episode(
+            self.env, self.agent, seed, on_step=lambda info: positions.append(np.asarray(info["ball_position"]))
+        )
+        keep = ("planning_hz", "fit_s", "model_loss")
+        return EpisodeResult(ret, success, steps, positions, {k: float(stats[k]) for k in keep if k in stats})
+
+    def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
+        env = self._render_env() if render else self.env
+        positions: list[np.ndarray] = []
+        frames: list[np.ndarray] = []
+
+        def on_step(info: dict[str, Any]) -> None:
+            positions.append(np.asarray(info["ball_position"]))
+            if render:
+                frames.append(env.render())
+
+        ret, success, steps, stats = run_episode(env, self.agent, seed, evaluation=True, on_step=on_step)
+        if render:
+            env.close()
+        return EpisodeResult(ret, success, steps, positions, {"planning_hz": float(stats["planning_hz"])}, frames)
+
+    def _render_env(self) -> gym.Env:
+        size = self.render_size
+        return gym.make(self.task, render_mode="rgb_array", width=size, height=size)
+
+    def save(self, folder: Path) -> None:
+        self.agent.save(folder / AGENT_FILE)
+
+    def load(self, folder: Path) -> None:
+        self.agent = Agent.load(folder / AGENT_FILE, device=self.agent.config.device)
+
+    def close(self) -> None:
+        self.env.close()

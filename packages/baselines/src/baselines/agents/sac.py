@@ -1,0 +1,151 @@
+"""Soft Actor-Critic from stable-baselines3, trained by SB3's own ``learn`` loop, episode by episode.
+
+The env is wrapped in SB3's ``Monitor`` (episode return and length) and a wrapper that resets episode
+``k`` with ``seed + k``, the convention of the MPC agents. ``train_episode`` calls ``learn`` one step at a
+time until the episode ends, so SB3 does exactly what one long ``learn`` call would do (one gradient step
+per env step after ``learning_starts``) while the runner gets the episode boundaries it needs for
+evaluations, metrics and checkpoints. A checkpoint holds the model, its replay buffer and every random
+generator SB3 draws from, so a resumed run continues bit for bit.
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from baselines.agents.base import EpisodeResult
+from baselines.config import SACConfig
+
+__all__ = ["SACTrainer", "SeededResets"]
+
+
+class SeededResets(gym.Wrapper):
+    """Reset number ``k`` uses ``seed + k`` whatever seed the caller passes (SB3 passes none after the first)."""
+
+    def __init__(self, env: gym.Env, seed: int) -> None:
+        super().__init__(env)
+        self.base_seed, self.resets = seed, 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        seed = self.base_seed + self.resets
+        self.resets += 1
+        return self.env.reset(seed=seed, options=options)
+
+
+class _EpisodeRecorder(BaseCallback):
+    """Collects the ball positions and success of the running episode, and the Monitor's summary at its end."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.positions: list[np.ndarray] = []
+        self.success = False
+        self.episode: dict[str, float] | None = None
+
+    def _on_step(self) -> bool:
+        info = self.locals["infos"][0]
+        self.positions.append(np.asarray(info["ball_position"]))
+        self.success |= bool(info.get("is_success", False))
+        if self.locals["dones"][0]:
+            self.episode = info["episode"]  # written by Monitor: r (return), l (length), t
+        return True
+
+
+class SACTrainer:
+    def __init__(self, task: str, config: SACConfig, seed: int, total_steps: int, render_size: int = 320) -> None:
+        self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
+        self._wrapper = SeededResets(Monitor(gym.make(task), info_keywords=("is_success",)), seed)
+        self.vec_env = DummyVecEnv([lambda: self._wrapper])
+        self.eval_env = gym.make(task)
+        self.model = SAC(
+            "MlpPolicy",
+            self.vec_env,
+            learning_rate=config.learning_rate,
+            # A buffer larger than the whole run only costs memory and checkpoint time.
+            buffer_size=max(1, min(config.buffer_size, total_steps)),
+            learning_starts=config.learning_starts,
+            batch_size=config.batch_size,
+            tau=config.tau,
+            gamma=config.gamma,
+            train_freq=config.train_freq,
+            gradient_steps=config.gradient_steps,
+            ent_coef=config.ent_coef if config.ent_coef.startswith("auto") else float(config.ent_coef),
+            policy_kwargs={"net_arch": list(config.net_arch)},
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+        self.model.set_logger(configure(None, []))  # no stdout tables; the runner writes the metrics
+
+    def train_episode(self, seed: int) -> EpisodeResult:
+        expected = self._wrapper.base_seed + self._wrapper.resets - 1
+        if self.model._last_obs is not None and seed != expected:
+            raise RuntimeError(f"SAC's env was reset with seed {expected}, the runner expected {seed}")
+        recorder = _EpisodeRecorder()
+        while recorder.episode is None:
+            self.model.learn(total_timesteps=1, reset_num_timesteps=False, callback=recorder, progress_bar=False)
+        ep = recorder.episode
+        return EpisodeResult(float(ep["r"]), recorder.success, int(ep["l"]), recorder.positions)
+
+    def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
+        size = self.render_size
+        env = gym.make(self.task, render_mode="rgb_array", width=size, height=size) if render else self.eval_env
+        obs, _ = env.reset(seed=seed)
+        total, success, steps, done = 0.0, False, 0, False
+        positions: list[np.ndarray] = []
+        frames: list[np.ndarray] = []
+        while not done:
+            action, _ = self.model.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
+            success |= bool(info.get("is_success", False))
+            positions.append(np.asarray(info["ball_position"]))
+            if render:
+                frames.append(env.render())
+            steps += 1
+            done = terminated or truncated
+        if render:
+            env.close()
+        return EpisodeResult(total, success, steps, positions, frames=frames)
+
+    def save(self, folder: Path) -> None:
+        self.model.save(folder / "sac.zip")
+        self.model.save_replay_buffer(folder / "replay_buffer.pkl")
+        torch.save(
+            {
+                "resets": self._wrapper.resets,
+                "torch_rng": torch.get_rng_state(),
+                "numpy_rng": np.random.get_state(),
+                "python_rng": random.getstate(),
+                "action_space_rng": self.model.action_space.np_random.bit_generator.state,
+            },
+            folder / "sac_state.pt",
+        )
+
+    def load(self, folder: Path) -> None:
+        state = torch.load(folder / "sac_state.pt", weights_only=False)
+        self.model = SAC.load(folder / "sac.zip", env=self.vec_env, device="cpu")
+        self.model.load_replay_buffer(folder / "replay_buffer.pkl")
+        self.model.set_logger(configure(None, []))
+        # Recreate the observation the interrupted run had after its last auto-reset (same seed).
+        self._wrapper.resets = state["resets"] - 1
+        self.model._last_obs = self.vec_env.reset()
+        self.model._last_episode_starts = np.ones((1,), dtype=bool)
+        # SAC.load reseeds everything; put back the generators' states at checkpoint time.
+        torch.set_rng_state(state["torch_rng"])
+        np.random.set_state(state["numpy_rng"])
+        random.setstate(state["python_rng"])
+        self.model.action_space.np_random.bit_generator.state = state["action_space_rng"]
+
+    def close(self) -> None:
+        self.vec_env.close()
+        self.eval_env.close()

@@ -1,0 +1,113 @@
+"""The bench: every (task, agent, seed) of a preset as independent, resumable jobs, then one report.
+
+``python -m baselines.bench --preset default --out runs/default`` (``make bench``). Re-running with the
+same ``--out`` skips finished runs and resumes interrupted ones from their checkpoints.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from baselines.bench.executor import execute
+from baselines.bench.report import write_report
+from baselines.config import BenchConfig, validate
+from baselines.runner import Job
+
+__all__ = ["BenchResult", "available_cores", "make_jobs", "prepare_out", "run_bench"]
+
+# Rough wall time of an episode relative to SAC's (measured on the default preset, 1 thread per job).
+_COST = {"ai": 100.0, "non-intrinsic": 90.0, "sac": 1.0}
+# Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
+_SELECTION = ("tasks", "agents", "seeds")
+
+
+@dataclass
+class BenchResult:
+    report: Path
+    results: dict[str, dict[str, Any]]
+
+    @property
+    def failed(self) -> list[str]:
+        return [name for name, r in self.results.items() if r["status"] == "failed"]
+
+
+def available_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def prepare_out(out: Path, config: BenchConfig) -> None:
+    """Create ``out`` and record the config; refuse a folder that holds a bench with other settings."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"cannot create the output folder {str(out)!r}: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ValueError(f"the output folder {str(out)!r} is not writable")
+    recorded = out / "bench.json"
+    # Through JSON, so tuples compare equal to the lists they were written as.
+    mine = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in _SELECTION}
+    if recorded.exists():
+        theirs = {k: v for k, v in json.loads(recorded.read_text()).items() if k not in _SELECTION}
+        differ = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+        if differ:
+            raise ValueError(
+                f"{str(out)!r} holds a bench with other settings ({', '.join(differ)} differ); "
+                "resume it with the same preset and --set values, or choose another --out"
+            )
+    else:
+        tmp = recorded.with_suffix(".tmp")
+        tmp.write_text(json.dumps(config.to_dict(), indent=2, sort_keys=True))
+        tmp.replace(recorded)
+
+
+def make_jobs(config: BenchConfig, out: Path, threads: int) -> list[Job]:
+    jobs = [
+        Job(
+            task=task,
+            agent=agent,
+            seed=seed,
+            folder=str(out / task / agent / f"seed{seed}"),
+            config=config.to_dict(),
+            threads=threads,
+            record_gif=config.gif and seed == 0,
+            cost=_COST[agent] * config.episodes_for(task, agent),
+        )
+        for task in config.tasks
+        for agent in config.agents
+        for seed in range(config.seeds)
+    ]
+    # Longest first, so the pool does not end with one long job running alone.
+    return sorted(jobs, key=lambda j: -j.cost)
+
+
+def run_bench(
+    config: BenchConfig,
+    out: Path,
+    workers: int | None = None,
+    threads: int | None = None,
+    ray: str | None = None,
+    progress: bool = True,
+    title: str = "",
+    command: str = "",
+) -> BenchResult:
+    """Run (or resume) every job of ``config`` into ``out`` and write ``out/report.md``."""
+    validate(config)
+    jobs_total = len(config.tasks) * len(config.agents) * config.seeds
+    cores = available_cores()
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if threads is not None and threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    workers = workers or max(1, min(cores, jobs_total))
+    # Divide the cores among the jobs that run at once, so torch does not oversubscribe them.
+    threads = threads or max(1, cores // workers)
+    prepare_out(out, config)
+    jobs = make_jobs(config, out, threads)
+    results = execute(jobs, workers, ray, progress)
+    failures = {name: r["traceback"] for name, r in results.items() if r["status"] == "failed"}
+    report = write_report(out, title=title, command=command, failures=failures)
+    return BenchResult(report, results)

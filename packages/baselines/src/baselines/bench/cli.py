@@ -1,0 +1,91 @@
+"""``python -m baselines.bench``: the command line of the bench (``make bench`` calls it)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from baselines.bench import available_cores, prepare_out, run_bench
+from baselines.config import AGENTS, PRESETS, TASKS, make_bench_config
+
+
+def _list(text: str) -> tuple[str, ...]:
+    return tuple(item.strip() for item in text.split(",") if item.strip())
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m baselines.bench",
+        description="Compare the active-inference agent, the non-intrinsic MPC and SAC on the tilted tasks.",
+    )
+    p.add_argument("--preset", default="default", help=f"one of {', '.join(PRESETS)} (default: default)")
+    p.add_argument("--out", type=Path, help="the bench folder (default: runs/<preset>); re-use it to resume")
+    p.add_argument("--tasks", type=_list, help=f"comma-separated subset of {', '.join(TASKS)}")
+    p.add_argument("--agents", type=_list, help=f"comma-separated subset of {', '.join(AGENTS)}")
+    p.add_argument("--seeds", type=int, help="number of seeds per (task, agent) (seeds 0 .. N-1)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a bench value (episodes=20, sac.learning_starts=500) or an MPC agent value "
+        "(agent.planner.iterations=5); repeatable",
+    )
+    p.add_argument("--workers", type=int, help=f"parallel jobs (default: the cores, {available_cores()})")
+    p.add_argument("--threads", type=int, help="torch threads per job (default: cores // workers)")
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run the jobs on Ray: 'auto' (the cluster of this machine, else a local instance) or an address",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--report-only", action="store_true", help="rewrite report.md from the run folders and stop")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = parser()
+    args = p.parse_args(argv)
+    try:
+        config = make_bench_config(args.preset, args.overrides)
+        if args.tasks is not None:
+            config.tasks = args.tasks
+        if args.agents is not None:
+            config.agents = args.agents
+        if args.seeds is not None:
+            config.seeds = args.seeds
+        out: Path = args.out or Path("runs") / args.preset
+        if args.report_only:
+            from baselines.bench.report import write_report
+
+            print(write_report(out, title=args.preset))
+            return 0
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.threads is not None and args.threads < 1:
+            raise ValueError(f"--threads must be >= 1, got {args.threads}")
+        from baselines.config import validate
+
+        validate(config)
+        prepare_out(out, config)
+    except ValueError as e:
+        p.error(str(e))
+    command = "python -m baselines.bench " + shlex.join(sys.argv[1:] if argv is None else argv)
+    result = run_bench(
+        config,
+        out,
+        workers=args.workers,
+        threads=args.threads,
+        ray=args.ray,
+        progress=not args.no_progress,
+        title=args.preset,
+        command=command,
+    )
+    print(f"report: {result.report}")
+    if result.failed:
+        print(f"{len(result.failed)} run(s) failed: {', '.join(result.failed)}", file=sys.stderr)
+        return 1
+    return 0

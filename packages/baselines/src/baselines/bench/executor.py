@@ -1,0 +1,165 @@
+"""Run independent jobs on a local process pool or a Ray cluster, with one overall progress bar.
+
+Both paths run the same function (:func:`baselines.runner.run_job`) on the same pickled :class:`Job`; the
+jobs report their current episode through ``progress.json`` in their run folders, which the bench polls
+(so with Ray on several machines, ``--out`` must be on a filesystem they share).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from baselines.runner import Job, run_job
+
+__all__ = ["execute"]
+
+POLL_S = 0.5
+
+
+def _fraction(job: Job) -> tuple[float, str]:
+    """How far a job is (0..1) and a short status line, from its progress.json."""
+    path = Path(job.folder) / "progress.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return 0.0, ""
+    if data.get("status") == "finished":
+        return 1.0, ""
+    if data.get("status") != "running":
+        return 0.0, ""
+    episode, episodes = data.get("episode", 0), max(1, data.get("episodes", 1))
+    return episode / episodes, f"{job.agent}@{job.task.split('-')[0]}#{job.seed} {episode}/{episodes}"
+
+
+class _Progress:
+    """One bar over all runs, weighted by each run's expected cost so the ETA means something.
+
+    A run's weight is its ``Job.cost``; a running run contributes its share of episodes done.
+    """
+
+    def __init__(self, jobs: list[Job], enabled: bool) -> None:
+        self.jobs, self.done = jobs, 0
+        self.finished: set[str] = set()
+        self.weight = {job.name: max(job.cost, 1e-9) for job in jobs}
+        self.bar = tqdm(
+            total=sum(self.weight.values()),
+            desc="bench",
+            disable=not enabled,
+            dynamic_ncols=True,
+            mininterval=1.0,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}] {postfix}",
+            file=sys.stderr,
+        )
+
+    def update(self) -> None:
+        n, lines = 0.0, []
+        for job in self.jobs:
+            if job.name in self.finished:
+                n += self.weight[job.name]
+                continue
+            fraction, line = _fraction(job)
+            n += min(fraction, 0.99) * self.weight[job.name]  # a run counts as done once its result is back
+            if line:
+                lines.append(line)
+        self.bar.n = n
+        self.bar.set_postfix_str(f"runs done {self.done}/{len(self.jobs)} | " + " | ".join(lines), refresh=False)
+        self.bar.refresh()
+
+    def finish(self, job: Job, result: dict[str, Any]) -> None:
+        self.done += 1
+        self.finished.add(job.name)
+        status = result["status"]
+        if status == "failed":
+            self.bar.write(f"FAILED {job.name}:\n{result['traceback']}", file=sys.stderr)
+        else:
+            self.bar.write(f"{status} {job.name} ({result.get('wall_s', 0.0):.0f} s)", file=sys.stderr)
+        self.update()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def execute(
+    jobs: list[Job], workers: int, ray_address: str | None = None, progress: bool = True
+) -> dict[str, dict[str, Any]]:
+    """Run every job; returns each job's result by name. A failed job is reported, not raised."""
+    bar = _Progress(jobs, progress)
+    results: dict[str, dict[str, Any]] = {}
+    try:
+        runner = _ray_jobs if ray_address is not None else _pool_jobs
+        for job, result in runner(jobs, workers, ray_address, bar.update):
+            results[job.name] = result
+            bar.finish(job, result)
+    finally:
+        bar.close()
+    return results
+
+
+def _pool_jobs(
+    jobs: list[Job], workers: int, _address: str | None, tick: Callable[[], None]
+) -> Iterator[tuple[Job, dict[str, Any]]]:
+    # spawn, not fork: torch and MuJoCo's GL contexts do not survive a fork.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending: dict[Future[dict[str, Any]], Job] = {pool.submit(run_job, job): job for job in jobs}
+        while pending:
+            finished, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            tick()
+            for future in finished:
+                job = pending.pop(future)
+                yield job, _result(job, future.result)
+
+
+def _result(job: Job, get: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    try:
+        return get()
+    except Exception as e:  # the worker process died (e.g. killed for memory): report, go on
+        import traceback
+
+        return {"name": job.name, "status": "failed", "traceback": "".join(traceback.format_exception(e))}
+
+
+@contextmanager
+def _ray(address: str) -> Iterator[Any]:
+    try:
+        import ray
+    except ImportError as e:
+        raise SystemExit("--ray needs Ray: pip install 'baselines[ray]' (with -c constraints.txt)") from e
+    started = not ray.is_initialized()
+    if started:
+        # "auto": Ray's own rule: join the cluster this machine belongs to (RAY_ADDRESS, `ray start`),
+        # else start a local instance for this bench.
+        ray.init(
+            address=None if address == "auto" else address,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+        )
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _ray_jobs(
+    jobs: list[Job], workers: int, address: str | None, tick: Callable[[], None]
+) -> Iterator[tuple[Job, dict[str, Any]]]:
+    assert address is not None
+    with _ray(address) as ray:
+        remote = ray.remote(run_job)
+        pending = {remote.options(num_cpus=max(1, job.threads)).remote(job): job for job in jobs}
+        while pending:
+            finished, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
+            tick()
+            for ref in finished:
+                job = pending.pop(ref)
+                yield job, _result(job, lambda ref=ref: ray.get(ref))

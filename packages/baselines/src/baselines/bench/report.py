@@ -1,0 +1,320 @@
+"""``report.md`` of a bench folder: a table per task, curves, visitation maps and GIFs.
+
+Everything is read back from the run folders (``<task>/<agent>/seed<k>/``), so a report can be rebuilt
+at any time, also of a bench that is still running or was interrupted.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.config import AGENTS, TASKS
+from baselines.runner import read_metrics
+
+__all__ = ["RunSummary", "collect", "write_report"]
+
+LABELS = {"ai": "active inference", "non-intrinsic": "non-intrinsic MPC", "sac": "SAC"}
+COLORS = {"ai": "tab:blue", "non-intrinsic": "tab:orange", "sac": "tab:purple"}
+
+
+@dataclass
+class RunSummary:
+    task: str
+    agent: str
+    seed: int
+    folder: Path
+    rows: list[dict[str, float]]
+    finished: bool
+
+    @property
+    def first_success(self) -> float:
+        """Training episodes until the ball first reached the target (1-based); NaN if it never did."""
+        for row in self.rows:
+            if row["success"] > 0:
+                return row["episode"] + 1
+        return math.nan
+
+    @property
+    def late_success_rate(self) -> float:
+        """Success rate over the last 10 % of the training episodes."""
+        n = max(1, math.ceil(0.1 * len(self.rows)))
+        return float(np.mean([r["success"] for r in self.rows[-n:]]))
+
+    @property
+    def final_eval_return(self) -> float:
+        evals = [r["eval_return"] for r in self.rows if not math.isnan(r["eval_return"])]
+        return evals[-1] if evals else math.nan
+
+    @property
+    def last(self) -> dict[str, float]:
+        return self.rows[-1]
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.last["env_steps"] / self.last["wall_s"] if self.last["wall_s"] > 0 else math.nan
+
+    @property
+    def planning_hz(self) -> float:
+        values = [r["planning_hz"] for r in self.rows if not math.isnan(r["planning_hz"])]
+        return float(np.mean(values)) if values else math.nan
+
+
+def collect(bench: Path) -> dict[tuple[str, str], list[RunSummary]]:
+    """Every run with at least one episode of metrics, by (task, agent), seeds in order."""
+    runs: dict[tuple[str, str], list[RunSummary]] = {}
+    for task in TASKS:
+        for agent in AGENTS:
+            folder = bench / task / agent
+            if not folder.is_dir():
+                continue
+            seeds = sorted(
+                (int(p.name[4:]), p) for p in folder.iterdir() if p.name.startswith("seed") and p.name[4:].isdigit()
+            )
+            for seed, path in seeds:
+                if (path / "metrics.csv").exists():
+                    rows = read_metrics(path / "metrics.csv")
+                    if rows:
+                        summary = RunSummary(task, agent, seed, path, rows, (path / "done.json").exists())
+                        runs.setdefault((task, agent), []).append(summary)
+    return runs
+
+
+def _stat(values: list[float], fmt: str, scale: float = 1.0) -> str:
+    finite = [v * scale for v in values if not math.isnan(v)]
+    if not finite:
+        return "—"
+    text = format(np.mean(finite), fmt)
+    if len(finite) > 1:
+        text += " ± " + format(np.std(finite), fmt)
+    return text
+
+
+def _first_success(runs: list[RunSummary]) -> str:
+    values = [r.first_success for r in runs]
+    reached = [v for v in values if not math.isnan(v)]
+    if not reached:
+        return f"never in {max(len(r.rows) for r in runs)} (0/{len(runs)})"
+    return f"{_stat(reached, '.0f')} ({len(reached)}/{len(runs)})"
+
+
+def table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
+    header = (
+        "| agent | seeds | episodes | episodes to first success | success, last 10 % | final eval return "
+        "| coverage (%) | max ball height (m) | env steps/s | planning Hz | wall time (min) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for agent in AGENTS:
+        group = runs.get((task, agent))
+        if not group:
+            continue
+        episodes = sorted({len(r.rows) for r in group})
+        unfinished = sum(not r.finished for r in group)
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    LABELS[agent],
+                    str(len(group)) + (f" ({unfinished} unfinished)" if unfinished else ""),
+                    "/".join(map(str, episodes)),
+                    _first_success(group),
+                    _stat([r.late_success_rate for r in group], ".2f"),
+                    _stat([r.final_eval_return for r in group], ".3f"),
+                    _stat([r.last["coverage"] for r in group], ".1f", 100.0),
+                    _stat([r.last["max_height"] for r in group], ".3f"),
+                    _stat([r.steps_per_s for r in group], ".1f"),
+                    _stat([r.planning_hz for r in group], ".2f"),
+                    _stat([r.last["wall_s"] for r in group], ".2f", 1 / 60),
+                ]
+            )
+            + " |"
+        )
+    return header + "\n".join(lines) + "\n"
+
+
+def _curves(runs: dict[tuple[str, str], list[RunSummary]], key: str, ylabel: str, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 4), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for agent in AGENTS:
+            group = runs.get((task, agent))
+            if not group:
+                continue
+            length = min(len(r.rows) for r in group)
+            episodes = np.arange(1, length + 1)
+            values = np.array([[r.rows[i][key] for i in range(length)] for r in group])
+            keep = ~np.isnan(values).any(axis=0)
+            if not keep.any():
+                continue
+            mean, std = values[:, keep].mean(axis=0), values[:, keep].std(axis=0)
+            x = episodes[keep]
+            ax.plot(x, mean, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} seeds)", marker=".")
+            ax.fill_between(x, mean - std, mean + std, color=COLORS[agent], alpha=0.25)
+        ax.set_title(task)
+        ax.set_xlabel("training episodes")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[float, float], tuple[float, float]]]:
+    """The task's holes (white) and target zone (red) as rectangles in grid-cell coordinates."""
+    import gymnasium as gym
+
+    import tilted_envs  # noqa: F401
+
+    env = gym.make(task)
+    layout = env.unwrapped.layout
+    env.close()
+    hx, hy = layout.accessible_half_extents
+
+    def cell(x: float, y: float) -> tuple[float, float]:
+        return (x + hx) / (2 * hx) * cells - 0.5, (y + hy) / (2 * hy) * cells - 0.5
+
+    return [(r, "white") for r in layout.holes] + [(layout.target, "red")], cell
+
+
+def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path) -> bool:
+    """Seed 0's cumulative visitation maps at its saved points, one row per agent; uphill at the top."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Rectangle
+
+    rows = []
+    for agent in AGENTS:
+        group = runs.get((task, agent))
+        if group:
+            files = sorted((group[0].folder / "visits").glob("episode_*.npy"))
+            files = [f for f in files if ".tmp" not in f.name]
+            if files:
+                rows.append((agent, files))
+    if not rows:
+        return False
+    cols = max(len(files) for _, files in rows)
+    cells = np.load(rows[0][1][0]).shape[0]
+    rects, cell = _outlines(task, cells)
+    fig, axes = plt.subplots(len(rows), cols, figsize=(2.2 * cols, 2.6 * len(rows)), squeeze=False)
+    for r, (agent, files) in enumerate(rows):
+        for c in range(cols):
+            ax = axes[r][c]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if c >= len(files):
+                ax.axis("off")
+                continue
+            counts = np.load(files[c]).astype(float)
+            # Row 0 of the grid is the bottom of the table: origin="lower" puts uphill at the top.
+            ax.imshow(
+                np.where(counts > 0, counts, np.nan),
+                origin="lower",
+                norm=LogNorm(vmin=1, vmax=max(2.0, counts.max())),
+                cmap="viridis",
+                aspect=1.15,
+            )
+            ax.set_facecolor("black")
+            for rect, color in rects:
+                (x0, y0), (x1, y1) = cell(rect.x0, rect.y0), cell(rect.x1, rect.y1)
+                ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor=color, lw=0.8))
+            ax.set_title(f"episode {int(files[c].stem.split('_')[1])}", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(LABELS[agent], fontsize=9)
+    fig.suptitle(
+        f"{task}: cumulative ball visitation, seed 0\n(log counts; uphill at the top; target red, holes white)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def write_report(bench: Path, title: str = "", command: str = "", failures: dict[str, str] | None = None) -> Path:
+    """Write ``bench/report.md`` and ``bench/figures/*.png``; returns the report's path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    runs = collect(bench)
+    figures = bench / "figures"
+    figures.mkdir(exist_ok=True)
+    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [f"# Bench report{': ' + title if title else ''}", ""]
+    lines.append(f"Written {now} on {platform.node()} ({platform.processor() or platform.machine()}, ")
+    lines[-1] += f"{_cores()} cores, Python {platform.python_version()})."
+    if command:
+        lines += ["", f"Command: `{command}`"]
+    lines += [
+        "",
+        "Mean ± std over seeds. *Success*: the ball was in the target zone at some step of a training episode. "
+        "*Final eval return*: the last evaluation episode (information term off / deterministic SAC policy). "
+        "*Coverage*: fraction of the 50 × 50 grid over the table's accessible area the ball ever visited in "
+        "training. *Max ball height*: the highest ball y (table frame; the target zone spans 0.135–0.185 m). "
+        "*env steps/s*: training env steps over the run's wall time (planning, fitting and evaluations included).",
+        "",
+    ]
+    if not runs:
+        lines.append("No run has written any metrics yet.")
+    for task in TASKS:
+        if any(k[0] == task for k in runs):
+            lines += [f"## {task}", "", table(task, runs)]
+    if runs:
+        _curves(runs, "eval_return", "evaluation return", figures / "eval_return.png")
+        _curves(runs, "coverage", "coverage of the table", figures / "coverage.png")
+        _curves(runs, "return", "training return", figures / "train_return.png")
+        lines += ["## Curves", "", "![evaluation return](figures/eval_return.png)", ""]
+        lines += ["![coverage](figures/coverage.png)", "", "![training return](figures/train_return.png)", ""]
+        lines += ["## Where the ball went", ""]
+        for task in TASKS:
+            if _visits(task, runs, figures / f"visits_{task}.png"):
+                lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
+        gifs = [
+            (task, agent, group[0].folder / "eval.gif")
+            for (task, agent), group in runs.items()
+            if (group[0].folder / "eval.gif").exists()
+        ]
+        if gifs:
+            lines += ["## One evaluation episode per agent at the end of training (seed 0)", ""]
+            lines += ["| task | agent | episode |", "|---|---|---|"]
+            for task, agent, gif in gifs:
+                lines.append(f"| {task} | {LABELS[agent]} | ![{agent}]({gif.relative_to(bench)}) |")
+            lines.append("")
+    if failures:
+        lines += ["## Failed runs", ""]
+        for name, text in failures.items():
+            lines += [f"### {name}", "", "```", text.rstrip()[-3000:], "```", ""]
+    path = bench / "report.md"
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def _cores() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def describe(runs: dict[tuple[str, str], list[RunSummary]]) -> dict[str, Any]:
+    """A JSON-able summary (per task and agent) for scripts and tests."""
+    out: dict[str, Any] = {}
+    for (task, agent), group in runs.items():
+        out.setdefault(task, {})[agent] = {
+            "seeds": len(group),
+            "first_success": [r.first_success for r in group],
+            "coverage": [r.last["coverage"] for r in group],
+            "final_eval_return": [r.final_eval_return for r in group],
+        }
+    return out

@@ -1,0 +1,211 @@
+"""What a bench runs: tasks, agents, seeds, budgets and each agent's hyperparameters, as typed presets.
+
+``smoke`` proves the whole pipeline in about a minute, ``default`` is sized for one hour on a 2-core laptop,
+``paper`` has the paper's budgets (10,000 episodes on TiltedPushing, 30,000 on the Maze) and is meant
+for a cluster (``--ray``). ``--set key=value`` changes any field, ``--set agent.planner.iterations=5`` any
+field of the MPC agents' :class:`ai_agent.AgentConfig`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from ai_agent.config import PRESETS as AGENT_PRESETS
+from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config
+
+__all__ = [
+    "AGENTS",
+    "PRESETS",
+    "TASKS",
+    "BenchConfig",
+    "SACConfig",
+    "agent_config",
+    "make_bench_config",
+]
+
+TASKS = ("TiltedPushing-v0", "TiltedPushingMaze-v0")
+AGENTS = ("ai", "non-intrinsic", "sac")
+"""``ai``: expected free energy with the information gain; ``non-intrinsic``: the same agent with the
+information term off; ``sac``: stable-baselines3's Soft Actor-Critic."""
+
+
+@dataclass
+class SACConfig:
+    """SAC hyperparameters: SB3's defaults, with rl-baselines3-zoo's MuJoCo ``learning_starts``.
+
+    The zoo's MuJoCo SAC entries keep SB3's defaults except ``learning_starts: 10000``; the laptop
+    presets scale that warm-up down to their budget (it would otherwise be the whole run).
+    """
+
+    learning_rate: float = 3e-4
+    buffer_size: int = 1_000_000
+    learning_starts: int = 10_000
+    batch_size: int = 256
+    tau: float = 0.005
+    gamma: float = 0.99
+    train_freq: int = 1
+    gradient_steps: int = 1
+    ent_coef: str = "auto"
+    net_arch: tuple[int, ...] = (256, 256)
+
+
+@dataclass
+class BenchConfig:
+    tasks: tuple[str, ...] = TASKS
+    agents: tuple[str, ...] = AGENTS
+    seeds: int = 2
+    """Seeds 0 .. seeds - 1 of every (task, agent)."""
+    episodes: int = 40
+    """Training episodes of the MPC agents on TiltedPushing-v0."""
+    maze_episodes: int = 40
+    """Training episodes of the MPC agents on TiltedPushingMaze-v0."""
+    sac_episode_factor: int = 10
+    """SAC trains this many times as many episodes (its episodes cost ~100x less wall time)."""
+    eval_every: int = 10
+    """Evaluate (information term off / deterministic SAC policy) before every eval_every-th episode."""
+    snapshots: int = 5
+    """Visitation maps saved at this many evenly spaced points of training."""
+    grid: int = 50
+    """Cells per side of the coverage grid over the table's accessible area (the paper's 50 x 50)."""
+    checkpoint_every: int = 1
+    """Episodes between checkpoints (a resumed run redoes at most this many)."""
+    gif: bool = True
+    """Record one evaluation episode of seed 0 of every (task, agent) at the end of training."""
+    agent_preset: str = "fast"
+    """The ai_agent preset of both MPC agents."""
+    agent: list[str] = field(default_factory=list)
+    """ai_agent overrides (``key=value``) applied to the preset, e.g. ``planner.iterations=5``."""
+    sac: SACConfig = field(default_factory=SACConfig)
+
+    def episodes_for(self, task: str, agent: str) -> int:
+        base = self.maze_episodes if "Maze" in task else self.episodes
+        return base * self.sac_episode_factor if agent == "sac" else base
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BenchConfig:
+        data = dict(data)
+        sac = SACConfig(**{k: tuple(v) if k == "net_arch" else v for k, v in data.pop("sac").items()})
+        data["tasks"], data["agents"] = tuple(data["tasks"]), tuple(data["agents"])
+        return cls(**data, sac=sac)
+
+
+def _smoke() -> BenchConfig:
+    # Tiny everything: the point is that every stage of the pipeline runs, not what it learns.
+    return BenchConfig(
+        seeds=1,
+        episodes=3,
+        maze_episodes=3,
+        sac_episode_factor=2,
+        eval_every=2,
+        snapshots=2,
+        agent=[
+            "planner.horizon=5",
+            "planner.candidates=40",
+            "planner.iterations=2",
+            "planner.proposals=10",
+            "training.max_steps=5",
+            "training.batch_episodes=2",
+            "training.multi_step=2",
+        ],
+        sac=SACConfig(learning_starts=30, buffer_size=10_000, batch_size=32, net_arch=(32, 32)),
+    )
+
+
+def _default() -> BenchConfig:
+    return BenchConfig(sac=SACConfig(learning_starts=1_000, buffer_size=100_000))
+
+
+def _paper() -> BenchConfig:
+    return BenchConfig(
+        seeds=3,
+        episodes=10_000,
+        maze_episodes=30_000,
+        sac_episode_factor=1,
+        eval_every=100,
+        checkpoint_every=50,
+        agent_preset="paper",
+    )
+
+
+PRESETS = {"smoke": _smoke, "default": _default, "paper": _paper}
+
+
+def make_bench_config(preset: str = "default", overrides: list[str] | None = None) -> BenchConfig:
+    """A preset with ``key=value`` overrides; ``agent.*`` keys go to the MPC agents' config.
+
+    Raises ValueError naming the bad preset, key or value and what is allowed.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
+    config = PRESETS[preset]()
+    own: list[str] = []
+    for item in overrides or []:
+        if "=" not in item:
+            raise ValueError(f"override {item!r} must look like key=value, e.g. episodes=20")
+        if item.startswith("agent."):
+            config.agent.append(item[len("agent.") :])
+        else:
+            own.append(item)
+    for item in own:
+        key = item.split("=", 1)[0].strip()
+        if key in ("tasks", "agents", "agent"):
+            raise ValueError(f"{key} is set with --{key if key != 'agent' else 'set agent.KEY=VALUE'}, not --set")
+        try:
+            apply_overrides(config, [item])  # type: ignore[arg-type]
+        except ValueError as e:
+            if "unknown config key" in str(e):
+                allowed = [k for k in all_keys(config) if k not in ("tasks", "agents", "agent")]
+                raise ValueError(
+                    f"unknown bench key {key!r}; allowed: {', '.join(allowed)}, or agent.KEY for the MPC agents"
+                ) from None
+            raise
+    validate(config)
+    return config
+
+
+def validate(config: BenchConfig) -> None:
+    """Check everything before any job starts; the errors name the value and what is allowed."""
+    for task in config.tasks:
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(TASKS)}")
+    for agent in config.agents:
+        if agent not in AGENTS:
+            raise ValueError(f"unknown agent {agent!r}; allowed: {', '.join(AGENTS)}")
+    if not config.tasks or not config.agents:
+        raise ValueError("a bench needs at least one task and one agent")
+    positive = ("seeds", "episodes", "maze_episodes", "sac_episode_factor", "eval_every", "snapshots", "grid")
+    for name in (*positive, "checkpoint_every"):
+        if getattr(config, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(config, name)}")
+    if config.agent_preset not in AGENT_PRESETS:
+        raise ValueError(f"unknown agent_preset {config.agent_preset!r}; allowed: {', '.join(AGENT_PRESETS)}")
+    make_config(config.agent_preset, config.agent)  # raises on a bad agent.* key or value
+    s = config.sac
+    if s.ent_coef != "auto" and not s.ent_coef.startswith("auto_"):
+        try:
+            float(s.ent_coef)
+        except ValueError:
+            raise ValueError(f"sac.ent_coef must be 'auto', 'auto_<init>' or a number, got {s.ent_coef!r}") from None
+    for name in ("buffer_size", "batch_size", "train_freq"):
+        if getattr(s, name) < 1:
+            raise ValueError(f"sac.{name} must be >= 1, got {getattr(s, name)}")
+    if s.learning_starts < 0:
+        raise ValueError(f"sac.learning_starts must be >= 0, got {s.learning_starts}")
+
+
+def agent_config(config: BenchConfig, agent: str, seed: int, device: str = "cpu") -> AgentConfig:
+    """The ai_agent config of an MPC agent of the bench: identical but for the information term."""
+    result = make_config(config.agent_preset, config.agent)
+    result.objective.intrinsic = agent == "ai"
+    result.seed, result.device = seed, device
+    return result
+
+
+def config_json(config: BenchConfig) -> str:
+    return json.dumps(config.to_dict(), indent=2, sort_keys=True)

@@ -1,0 +1,53 @@
+"""Where the ball has been: a visitation grid over the table, its coverage and the highest point reached."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["VisitationGrid"]
+
+
+class VisitationGrid:
+    """Counts of ball positions on a ``cells x cells`` grid over ``[-hx, hx] x [-hy, hy]`` (table frame, m).
+
+    Row 0 is the bottom of the table (lowest y, downhill); plots flip it so uphill is at the top.
+    Positions outside the area land in the edge cells, as the original's online histogram did.
+    """
+
+    def __init__(self, half_extents: tuple[float, float], cells: int = 50) -> None:
+        hx, hy = half_extents
+        if hx <= 0 or hy <= 0:
+            raise ValueError(f"half_extents must be positive, got {half_extents}")
+        if cells < 1:
+            raise ValueError(f"cells must be >= 1, got {cells}")
+        self.half_extents = (float(hx), float(hy))
+        self.cells = cells
+        self.counts = np.zeros((cells, cells), dtype=np.int64)
+        self.max_height = -np.inf
+        """Highest ball y seen (m, table frame; uphill is +y)."""
+
+    def add(self, positions: NDArray[np.floating] | list[NDArray[np.floating]]) -> None:
+        points = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        if len(points) == 0:
+            return
+        hx, hy = self.half_extents
+        col = np.clip(((points[:, 0] + hx) / (2 * hx) * self.cells).astype(np.int64), 0, self.cells - 1)
+        row = np.clip(((points[:, 1] + hy) / (2 * hy) * self.cells).astype(np.int64), 0, self.cells - 1)
+        np.add.at(self.counts, (row, col), 1)
+        self.max_height = max(self.max_height, float(points[:, 1].max()))
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of the cells ever visited."""
+        return float((self.counts > 0).mean())
+
+    def state_dict(self) -> dict[str, object]:
+        return {"counts": self.counts.copy(), "max_height": self.max_height, "half_extents": self.half_extents}
+
+    def load_state_dict(self, state: dict[str, object]) -> None:
+        counts = np.asarray(state["counts"])
+        if counts.shape != self.counts.shape:
+            raise ValueError(f"visitation counts of shape {counts.shape} do not fit a {self.counts.shape} grid")
+        self.counts = counts.astype(np.int64).copy()
+        self.max_height = float(state["max_height"])  # type: ignore[arg-type]

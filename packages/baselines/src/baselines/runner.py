@@ -1,0 +1,225 @@
+"""One bench job: a (task, agent, seed) run, with one metrics schema for every agent, checkpoints and resume.
+
+A run folder holds::
+
+    metrics.csv        one row per training episode (METRIC_FIELDS)
+    visits/episode_NNNNNN.npy   cumulative 50 x 50 ball-visitation counts after NNNNNN episodes
+    checkpoint/        the agent's files + runner.pt (rows, grid, counters); replaced atomically
+    progress.json      the current episode, for the bench's progress bars
+    eval.gif           one evaluation episode at the end of training (seed 0 only)
+    done.json          written last: the run is finished and will be skipped by a re-run
+    error.txt          the traceback, if the run failed
+
+Episode ``e`` resets the env with ``seed + e``; evaluation episodes use ``seed + 1_000_000 + e``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["METRIC_FIELDS", "Job", "read_metrics", "run_job"]
+
+METRIC_FIELDS = [
+    "episode",
+    "env_steps",
+    "wall_s",
+    "return",
+    "success",
+    "eval_return",
+    "eval_success",
+    "coverage",
+    "max_height",
+    "planning_hz",
+    "fit_s",
+    "model_loss",
+]
+TIMING_FIELDS = ("wall_s", "planning_hz", "fit_s")
+"""Columns that depend on the machine's speed; everything else is reproducible from the seed."""
+
+
+@dataclass
+class Job:
+    task: str
+    agent: str
+    seed: int
+    folder: str
+    config: dict[str, Any]
+    """The bench config as a dict (BenchConfig.to_dict), so a job pickles to any process or Ray worker."""
+    threads: int = 1
+    record_gif: bool = False
+    cost: float = 1.0
+    """Expected cost relative to other jobs (orders the queue, weights the progress bar)."""
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}/{self.agent}/seed{self.seed}"
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run (or resume, or skip if finished) one job; never raises: failures come back with their traceback."""
+    folder = Path(job.folder)
+    done = folder / "done.json"
+    if done.exists():
+        return {"name": job.name, "status": "skipped", **json.loads(done.read_text())}
+    try:
+        summary = _run(job, folder)
+    except BaseException as e:
+        if isinstance(e, KeyboardInterrupt):
+            raise
+        text = traceback.format_exc()
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "error.txt").write_text(text)
+        _write_json(folder / "progress.json", {"status": "failed"})
+        return {"name": job.name, "status": "failed", "traceback": text}
+    return {"name": job.name, "status": "finished", **summary}
+
+
+def _run(job: Job, folder: Path) -> dict[str, Any]:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import gymnasium as gym
+    import torch
+
+    import tilted_envs  # noqa: F401  (registers the tasks)
+    from baselines.config import BenchConfig
+    from baselines.coverage import VisitationGrid
+
+    torch.set_num_threads(max(1, job.threads))
+    config = BenchConfig.from_dict(job.config)
+    episodes = config.episodes_for(job.task, job.agent)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "error.txt").unlink(missing_ok=True)
+
+    probe = gym.make(job.task)
+    half_extents = probe.unwrapped.layout.accessible_half_extents
+    max_steps = probe.spec.max_episode_steps if probe.spec is not None else None
+    probe.close()
+    trainer = _make_trainer(job, config, episodes * (max_steps or 1000))
+    grid = VisitationGrid(half_extents, config.grid)
+    rows: list[dict[str, Any]] = []
+    start, wall_offset, env_steps = 0, 0.0, 0
+    checkpoint = _find_checkpoint(folder)
+    if checkpoint is not None:
+        state = torch.load(checkpoint / "runner.pt", weights_only=False)
+        trainer.load(checkpoint)
+        grid.load_state_dict(state["grid"])
+        rows, start = state["rows"], state["episode"] + 1
+        wall_offset, env_steps = state["wall_s"], state["env_steps"]
+    snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
+    (folder / "visits").mkdir(exist_ok=True)
+    started = time.perf_counter()
+    for episode in range(start, episodes):
+        row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
+        if (episode + 1) % config.eval_every == 0:
+            result = trainer.evaluate(job.seed + 1_000_000 + episode)
+            row.update(eval_return=result.ret, eval_success=float(result.success))
+        result = trainer.train_episode(job.seed + episode)
+        grid.add(result.positions)
+        env_steps += result.steps
+        row.update(
+            env_steps=env_steps,
+            wall_s=wall_offset + time.perf_counter() - started,
+            success=float(result.success),
+            coverage=grid.coverage,
+            max_height=grid.max_height,
+            **{"return": result.ret},
+            **result.stats,
+        )
+        rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
+        if episode + 1 in snapshots:
+            tmp = folder / "visits" / f"episode_{episode + 1:06d}.tmp.npy"
+            np.save(tmp, grid.counts)
+            tmp.replace(folder / "visits" / f"episode_{episode + 1:06d}.npy")
+        if (episode + 1) % config.checkpoint_every == 0 or episode + 1 == episodes:
+            _write_csv(folder / "metrics.csv", rows)
+            state = {
+                "rows": rows,
+                "grid": grid.state_dict(),
+                "episode": episode,
+                "wall_s": rows[-1]["wall_s"],
+                "env_steps": env_steps,
+            }
+            _save_checkpoint(folder, trainer, state)
+        _write_json(
+            folder / "progress.json",
+            {"status": "running", "episode": episode + 1, "episodes": episodes, "return": result.ret},
+        )
+    summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
+    if job.record_gif:
+        from tilted_envs.demo import save_gif
+
+        result = trainer.evaluate(job.seed + 2_000_000, render=True)
+        tmp = folder / "eval.tmp.gif"
+        save_gif(result.frames, tmp, fps=4)
+        tmp.replace(folder / "eval.gif")
+        summary["gif_return"], summary["gif_success"] = result.ret, result.success
+    trainer.close()
+    _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
+    _write_json(folder / "done.json", summary)
+    return summary
+
+
+def _make_trainer(job: Job, config: Any, total_steps: int) -> Any:
+    from baselines.config import agent_config
+
+    if job.agent == "sac":
+        from baselines.agents.sac import SACTrainer
+
+        return SACTrainer(job.task, config.sac, job.seed, total_steps)
+    from baselines.agents.mpc import MPCTrainer
+
+    return MPCTrainer(job.task, agent_config(config, job.agent, job.seed))
+
+
+def _find_checkpoint(folder: Path) -> Path | None:
+    for name in ("checkpoint", "checkpoint.old"):
+        if (folder / name / "runner.pt").exists():
+            return folder / name
+    return None
+
+
+def _save_checkpoint(folder: Path, trainer: Any, state: dict[str, Any]) -> None:
+    import torch
+
+    tmp, final, old = folder / "checkpoint.tmp", folder / "checkpoint", folder / "checkpoint.old"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    trainer.save(tmp)
+    torch.save(state, tmp / "runner.pt")  # written last: a checkpoint with runner.pt is complete
+    if final.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        final.rename(old)
+    tmp.rename(final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    tmp.replace(path)
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data))
+    tmp.replace(path)
+
+
+def read_metrics(path: str | Path) -> list[dict[str, float]]:
+    """A run's ``metrics.csv`` as rows of floats."""
+    with Path(path).open() as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
