@@ -1,0 +1,91 @@
+"""The SAC wrapper: SB3's own training, episode boundaries, seeds and bit-exact save / load."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import tilted_envs  # noqa: F401
+from baselines.agents.mpc import MPCTrainer
+from baselines.agents.sac import SACTrainer, SeededResets
+from baselines.config import SACConfig, agent_config, make_bench_config
+
+TASK = "TiltedPushing-v0"
+SMALL = SACConfig(learning_starts=30, buffer_size=1_000, batch_size=16, net_arch=(16, 16))
+
+
+def _params(model: SAC) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in model.policy.parameters()]
+
+
+def test_seeded_resets_use_seed_plus_reset_count() -> None:
+    env = SeededResets(gym.make(TASK), seed=7)
+    first, _ = env.reset(seed=123)  # the caller's seed is ignored: reset 0 uses 7
+    second, _ = env.reset()
+    assert np.array_equal(first, gym.make(TASK).reset(seed=7)[0])
+    assert np.array_equal(second, gym.make(TASK).reset(seed=8)[0])
+
+
+def test_episode_wise_training_equals_one_long_sb3_learn() -> None:
+    trainer = SACTrainer(TASK, SMALL, seed=3, total_steps=1_000)
+    results = [trainer.train_episode(3 + e) for e in range(3)]
+    assert [r.steps for r in results] == [30, 30, 30]
+    assert all(len(r.positions) == 30 for r in results)
+
+    env = DummyVecEnv([lambda: SeededResets(Monitor(gym.make(TASK)), 3)])
+    reference = SAC(
+        "MlpPolicy", env, learning_starts=30, buffer_size=1_000, batch_size=16,
+        policy_kwargs={"net_arch": [16, 16]}, seed=3, device="cpu",
+    )  # fmt: skip
+    reference.learn(total_timesteps=90)
+    assert reference.num_timesteps == trainer.model.num_timesteps == 90
+    assert reference._n_updates == trainer.model._n_updates == 60
+    for a, b in zip(_params(reference), _params(trainer.model), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_save_and_load_continue_bit_for_bit(tmp_path: Path) -> None:
+    straight = SACTrainer(TASK, SMALL, seed=1, total_steps=1_000)
+    expected = [straight.train_episode(1 + e).ret for e in range(4)]
+
+    first = SACTrainer(TASK, SMALL, seed=1, total_steps=1_000)
+    got = [first.train_episode(1 + e).ret for e in range(2)]
+    first.save(tmp_path)
+    torch.manual_seed(999)  # whatever happens between the kill and the restart
+    np.random.seed(999)
+    second = SACTrainer(TASK, SMALL, seed=1, total_steps=1_000)
+    second.load(tmp_path)
+    got += [second.train_episode(1 + e).ret for e in range(2, 4)]
+    assert got == expected
+    for a, b in zip(_params(straight.model), _params(second.model), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_deterministic_evaluation_does_not_disturb_training() -> None:
+    # One trainer after the other: SB3 draws from the process-global generators, which SAC(seed=...) reseeds.
+    a = SACTrainer(TASK, SMALL, seed=2, total_steps=1_000)
+    a.train_episode(2)
+    expected = a.train_episode(3).ret
+    b = SACTrainer(TASK, SMALL, seed=2, total_steps=1_000)
+    b.train_episode(2)
+    evaluation = b.evaluate(1_000_000)
+    assert evaluation.steps == 30 and len(evaluation.positions) == 30
+    assert b.train_episode(3).ret == expected
+
+
+def test_mpc_trainer_records_positions_and_renders() -> None:
+    config = make_bench_config("smoke")
+    trainer = MPCTrainer(TASK, agent_config(config, "ai", 0), render_size=64)
+    result = trainer.train_episode(0)
+    assert result.steps == 30 and len(result.positions) == 30
+    assert result.positions[0].shape == (2,)
+    trainer.train_episode(1)
+    shown = trainer.evaluate(5, render=True)
+    assert len(shown.frames) == 30 and shown.frames[0].shape == (64, 64, 3)
+    assert shown.stats["planning_hz"] > 0

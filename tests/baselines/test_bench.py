@@ -1,0 +1,169 @@
+"""The whole bench end to end: the smoke preset's report, skipping, failures, SIGKILL + resume, Ray."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.bench.report import collect
+from baselines.config import AGENTS, TASKS
+from baselines.runner import METRIC_FIELDS, TIMING_FIELDS, read_metrics
+
+pytestmark = pytest.mark.slow
+
+
+def _bench(*args: str, out: Path, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    return subprocess.run(
+        [sys.executable, "-m", "baselines.bench", "--out", str(out), "--no-progress", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+    )
+
+
+def _png_ok(path: Path) -> None:
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", path
+    assert path.stat().st_size > 5_000, f"{path} is too small to hold a plot"
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess[str], float]:
+    out = tmp_path_factory.mktemp("smoke") / "bench"
+    start = time.perf_counter()
+    result = _bench("--preset", "smoke", out=out)
+    return out, result, time.perf_counter() - start
+
+
+def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.CompletedProcess[str], float]) -> None:
+    out, result, seconds = smoke
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert seconds < 180, f"the smoke preset took {seconds:.0f} s (budget: 3 minutes)"
+    report = (out / "report.md").read_text()
+    for task in TASKS:
+        assert f"## {task}" in report
+        for agent in AGENTS:
+            run = out / task / agent / "seed0"
+            assert (run / "done.json").exists()
+            rows = read_metrics(run / "metrics.csv")
+            assert list(rows[0]) == METRIC_FIELDS
+            assert len(rows) == (6 if agent == "sac" else 3)
+            assert [r["episode"] for r in rows] == list(range(len(rows)))
+            assert all(r["env_steps"] == 30 * (i + 1) for i, r in enumerate(rows))
+            coverage = [r["coverage"] for r in rows]
+            assert coverage == sorted(coverage) and 0 < coverage[-1] <= 1
+            assert any(not math.isnan(r["eval_return"]) for r in rows)
+            assert len(list((run / "visits").glob("episode_*.npy"))) == 2
+            gif = run / "eval.gif"
+            assert gif.read_bytes()[:6] == b"GIF89a"
+            assert f"({gif.relative_to(out)})" in report
+    for label in ("active inference", "non-intrinsic MPC", "SAC"):
+        assert report.count(f"| {label} | 1 |") == 2
+    for name in ("eval_return", "coverage", "train_return", *(f"visits_{t}" for t in TASKS)):
+        _png_ok(out / "figures" / f"{name}.png")
+        assert f"figures/{name}.png" in report
+
+
+def test_the_visitation_counts_are_the_ball_positions(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float],
+) -> None:
+    out, _, _ = smoke
+    for run in collect(out)[("TiltedPushing-v0", "sac")]:
+        final = np.load(run.folder / "visits" / "episode_000006.npy")
+        assert final.sum() == 6 * 30  # one count per env step
+        assert (final > 0).mean() == pytest.approx(run.last["coverage"], abs=1e-6)
+
+
+def test_rerunning_a_finished_bench_skips_every_run(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float],
+) -> None:
+    out, _, _ = smoke
+    before = {p: p.stat().st_mtime_ns for p in out.glob("*/*/seed0/metrics.csv")}
+    result = _bench("--preset", "smoke", out=out)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stderr.count("skipped ") == len(TASKS) * len(AGENTS)
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+
+
+def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None:
+    out = tmp_path / "bench"
+    args = ("--preset", "smoke", "--tasks", "TiltedPushing-v0", "--agents", "non-intrinsic,sac", "--set", "gif=false")
+    broken = out / "TiltedPushing-v0" / "sac" / "seed0" / "checkpoint"
+    broken.mkdir(parents=True)
+    (broken / "runner.pt").write_bytes(b"not a checkpoint")
+    result = _bench(*args, out=out)
+    assert result.returncode == 1
+    assert "FAILED TiltedPushing-v0/sac/seed0" in result.stderr and "Traceback" in result.stderr
+    assert (out / "TiltedPushing-v0" / "non-intrinsic" / "seed0" / "done.json").exists()
+    assert "Traceback" in (out / "TiltedPushing-v0" / "sac" / "seed0" / "error.txt").read_text()
+    report = (out / "report.md").read_text()
+    assert "## Failed runs" in report and "### TiltedPushing-v0/sac/seed0" in report
+
+
+def _comparable(out: Path) -> dict[str, list[dict[str, float]]]:
+    runs = {}
+    for metrics in sorted(out.glob("*/*/seed*/metrics.csv")):
+        rows = read_metrics(metrics)
+        runs[str(metrics.parent.relative_to(out))] = [
+            {k: v for k, v in row.items() if k not in TIMING_FIELDS} for row in rows
+        ]
+    return runs
+
+
+def _visits(out: Path) -> dict[str, np.ndarray]:
+    return {str(p.relative_to(out)): np.load(p) for p in sorted(out.glob("*/*/seed*/visits/episode_*.npy"))}
+
+
+def test_a_bench_killed_with_sigkill_resumes_to_the_same_metrics(tmp_path: Path) -> None:
+    args = [
+        "--preset", "smoke", "--tasks", "TiltedPushing-v0", "--agents", "ai,sac", "--workers", "2",
+        "--threads", "1", "--set", "episodes=6", "--set", "gif=false",
+    ]  # fmt: skip
+    reference = tmp_path / "reference"
+    assert _bench(*args, out=reference).returncode == 0
+
+    out = tmp_path / "killed"
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    command = [sys.executable, "-m", "baselines.bench", "--out", str(out), "--no-progress", *args]
+    process = subprocess.Popen(command, env=env, start_new_session=True, stderr=subprocess.DEVNULL)
+    run = out / "TiltedPushing-v0" / "ai" / "seed0"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        try:
+            progress = json.loads((run / "progress.json").read_text())
+        except (OSError, ValueError):
+            progress = {}
+        if progress.get("status") == "running" and progress.get("episode", 0) >= 3:
+            break
+        time.sleep(0.02)
+    os.killpg(process.pid, signal.SIGKILL)  # the bench and its workers, mid-run
+    process.wait()
+    assert not (run / "done.json").exists(), "the kill came too late to interrupt the run"
+    assert (run / "checkpoint" / "runner.pt").exists() or (run / "checkpoint.old" / "runner.pt").exists()
+
+    result = _bench(*args, out=out)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert _comparable(out) == _comparable(reference)
+    resumed, expected = _visits(out), _visits(reference)
+    assert resumed.keys() == expected.keys()
+    assert all(np.array_equal(resumed[k], expected[k]) for k in expected)
+
+
+def test_the_smoke_preset_runs_on_a_local_ray_instance(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    result = _bench("--preset", "smoke", "--ray", "auto", out=out, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = (out / "report.md").read_text()
+    assert all(f"## {task}" in report for task in TASKS)
+    assert len(list(out.glob("*/*/seed0/done.json"))) == len(TASKS) * len(AGENTS)

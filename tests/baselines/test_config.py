@@ -1,0 +1,111 @@
+"""Bad input is refused before any job starts, with an error that names the value and what is allowed."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from baselines.config import AGENTS, PRESETS, TASKS, BenchConfig, agent_config, make_bench_config
+
+
+def test_presets_build_and_differ_only_where_documented() -> None:
+    for name in PRESETS:
+        make_bench_config(name)
+    paper = make_bench_config("paper")
+    assert (paper.episodes, paper.maze_episodes, paper.agent_preset) == (10_000, 30_000, "paper")
+    smoke = make_bench_config("smoke")
+    assert smoke.tasks == TASKS and smoke.agents == AGENTS
+
+
+def test_mpc_agents_differ_only_in_the_information_term() -> None:
+    config = make_bench_config("default", ["agent.planner.iterations=4"])
+    ai, plain = agent_config(config, "ai", 3), agent_config(config, "non-intrinsic", 3)
+    assert ai.objective.intrinsic and not plain.objective.intrinsic
+    plain.objective.intrinsic = True
+    assert ai.to_dict() == plain.to_dict()
+    assert ai.planner.iterations == 4 and ai.seed == 3
+
+
+def test_config_round_trips_through_a_dict() -> None:
+    config = make_bench_config("smoke", ["sac.net_arch=[16, 16]", "episodes=7"])
+    again = BenchConfig.from_dict(config.to_dict())
+    assert again == config
+
+
+@pytest.mark.parametrize(
+    ("preset", "overrides", "message"),
+    [
+        ("fastest", [], "unknown preset 'fastest'; allowed: smoke, default, paper"),
+        ("smoke", ["episode=3"], "unknown bench key 'episode'; allowed: seeds, episodes"),
+        ("smoke", ["episodes=three"], "episodes must be an integer, got 'three'"),
+        ("smoke", ["episodes=0"], "episodes must be >= 1, got 0"),
+        ("smoke", ["agent.planner.iteration=3"], "unknown config key 'planner.iteration'"),
+        ("smoke", ["sac.ent_coef=lots"], "sac.ent_coef must be 'auto', 'auto_<init>' or a number, got 'lots'"),
+        ("smoke", ["agent_preset=slow"], "unknown agent_preset 'slow'; allowed: paper, fast"),
+        ("smoke", ["episodes"], "override 'episodes' must look like key=value"),
+    ],
+)
+def test_bad_settings_name_the_value(preset: str, overrides: list[str], message: str) -> None:
+    with pytest.raises(ValueError) as info:
+        make_bench_config(preset, overrides)
+    assert message in str(info.value)
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    return subprocess.run(
+        [sys.executable, "-m", "baselines.bench", *args], capture_output=True, text=True, cwd=cwd, env=env, timeout=120
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--tasks", "TiltedPushing-v9"], "unknown task 'TiltedPushing-v9'; allowed: TiltedPushing-v0, Tilted"),
+        (["--agents", "ai,ppo"], "unknown agent 'ppo'; allowed: ai, non-intrinsic, sac"),
+        (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, paper"),
+        (["--set", "sac.gamma=high"], "sac.gamma must be a number, got 'high'"),
+        (["--seeds", "0"], "seeds must be >= 1, got 0"),
+        (["--workers", "0"], "--workers must be >= 1, got 0"),
+    ],
+)
+def test_cli_refuses_bad_input_before_any_job(tmp_path: Path, args: list[str], message: str) -> None:
+    out = tmp_path / "bench"
+    result = _cli("--preset", "smoke", "--out", str(out), *args, cwd=tmp_path)  # a later --preset wins
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr
+    assert not out.exists(), "nothing may be written for a refused bench"
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can write anywhere")
+def test_cli_refuses_an_unwritable_output_folder(tmp_path: Path) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        result = _cli("--preset", "smoke", "--out", str(locked / "bench"), cwd=tmp_path)
+    finally:
+        locked.chmod(0o700)
+    assert result.returncode == 2
+    assert "cannot create the output folder" in result.stderr and "Permission denied" in result.stderr
+
+
+def test_cli_refuses_an_output_folder_that_is_a_file(tmp_path: Path) -> None:
+    target = tmp_path / "file"
+    target.write_text("x")
+    result = _cli("--preset", "smoke", "--out", str(target / "bench"), cwd=tmp_path)
+    assert result.returncode == 2
+    assert "cannot create the output folder" in result.stderr
+
+
+def test_a_folder_of_another_bench_is_refused(tmp_path: Path) -> None:
+    from baselines.bench import prepare_out
+
+    prepare_out(tmp_path, make_bench_config("smoke"))
+    prepare_out(tmp_path, make_bench_config("smoke", ["seeds=3"]))  # selecting more jobs is fine
+    with pytest.raises(ValueError, match="holds a bench with other settings \\(episodes differ\\)"):
+        prepare_out(tmp_path, make_bench_config("smoke", ["episodes=9"]))
