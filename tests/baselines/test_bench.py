@@ -114,8 +114,9 @@ def _comparable(out: Path) -> dict[str, list[dict[str, float]]]:
     runs = {}
     for metrics in sorted(out.glob("*/*/seed*/metrics.csv")):
         rows = read_metrics(metrics)
+        # NaN (no evaluation this episode) becomes None: NaN never compares equal to itself.
         runs[str(metrics.parent.relative_to(out))] = [
-            {k: v for k, v in row.items() if k not in TIMING_FIELDS} for row in rows
+            {k: None if math.isnan(v) else v for k, v in row.items() if k not in TIMING_FIELDS} for row in rows
         ]
     return runs
 

@@ -20,7 +20,7 @@ from baselines.runner import Job
 __all__ = ["BenchResult", "available_cores", "make_jobs", "prepare_out", "run_bench"]
 
 # Rough wall time of an episode relative to SAC's (measured on the default preset, 1 thread per job).
-_COST = {"ai": 100.0, "non-intrinsic": 90.0, "sac": 1.0}
+_COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
 
@@ -106,6 +106,8 @@ def run_bench(
     # Divide the cores among the jobs that run at once, so torch does not oversubscribe them.
     threads = threads or max(1, cores // workers)
     prepare_out(out, config)
+    if command:
+        (out / "command.txt").write_text(command + "\n")
     jobs = make_jobs(config, out, threads)
     results = execute(jobs, workers, ray, progress)
     failures = {name: r["traceback"] for name, r in results.items() if r["status"] == "failed"}

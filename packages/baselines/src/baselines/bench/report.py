@@ -106,10 +106,13 @@ def _first_success(runs: list[RunSummary]) -> str:
 
 
 def table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
+    # Coverage after the same number of episodes for every agent (SAC may train more episodes).
+    common = min(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
     header = (
         "| agent | seeds | episodes | episodes to first success | success, last 10 % | final eval return "
-        "| coverage (%) | max ball height (m) | env steps/s | planning Hz | wall time (min) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        f"| coverage (%) | coverage at episode {common} (%) | max ball height (m) | env steps/s | planning Hz "
+        "| wall time (min) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for agent in AGENTS:
@@ -129,6 +132,7 @@ def table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
                     _stat([r.late_success_rate for r in group], ".2f"),
                     _stat([r.final_eval_return for r in group], ".3f"),
                     _stat([r.last["coverage"] for r in group], ".1f", 100.0),
+                    _stat([r.rows[common - 1]["coverage"] for r in group], ".1f", 100.0),
                     _stat([r.last["max_height"] for r in group], ".3f"),
                     _stat([r.steps_per_s for r in group], ".1f"),
                     _stat([r.planning_hz for r in group], ".2f"),
@@ -158,7 +162,8 @@ def _curves(runs: dict[tuple[str, str], list[RunSummary]], key: str, ylabel: str
                 continue
             mean, std = values[:, keep].mean(axis=0), values[:, keep].std(axis=0)
             x = episodes[keep]
-            ax.plot(x, mean, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} seeds)", marker=".")
+            marker = "." if len(x) <= 60 else None
+            ax.plot(x, mean, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} seeds)", marker=marker)
             ax.fill_between(x, mean - std, mean + std, color=COLORS[agent], alpha=0.25)
         ax.set_title(task)
         ax.set_xlabel("training episodes")
@@ -253,6 +258,9 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
     lines = [f"# Bench report{': ' + title if title else ''}", ""]
     lines.append(f"Written {now} on {platform.node()} ({platform.processor() or platform.machine()}, ")
     lines[-1] += f"{_cores()} cores, Python {platform.python_version()})."
+    recorded = bench / "command.txt"
+    if not command and recorded.exists():
+        command = recorded.read_text().strip()
     if command:
         lines += ["", f"Command: `{command}`"]
     lines += [
