@@ -64,6 +64,11 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             assert coverage == sorted(coverage) and 0 < coverage[-1] <= 1
             assert any(not math.isnan(r["eval_return"]) for r in rows)
             assert len(list((run / "visits").glob("episode_*.npy"))) == 2
+            resolved = json.loads((run / "config.json").read_text())
+            assert (resolved["task"], resolved["agent"], resolved["episodes"]) == (task, agent, len(rows))
+            if agent != "sac":
+                assert resolved["agent_config"]["objective"]["intrinsic"] == (agent == "ai")
+            assert list((run / "tensorboard").glob("events.out.tfevents.*"))
             gif = run / "eval.gif"
             assert gif.read_bytes()[:6] == b"GIF89a"
             assert f"({gif.relative_to(out)})" in report

@@ -2,7 +2,9 @@
 
 A run folder holds::
 
+    config.json        the resolved configuration of this run (bench settings + the agent's own config)
     metrics.csv        one row per training episode (METRIC_FIELDS)
+    tensorboard/       the same metrics as TensorBoard scalars (when tensorboard is installed)
     visits/episode_NNNNNN.npy   cumulative 50 x 50 ball-visitation counts after NNNNNN episodes
     checkpoint/        the agent's files + runner.pt (rows, grid, counters); replaced atomically
     progress.json      the current episode, for the bench's progress bars
@@ -16,6 +18,7 @@ Episode ``e`` resets the env with ``seed + e``; evaluation episodes use ``seed +
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -91,7 +94,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     import torch
 
     import tilted_envs  # noqa: F401  (registers the tasks)
-    from baselines.config import BenchConfig
+    from baselines.config import BenchConfig, agent_config
     from baselines.coverage import VisitationGrid
 
     torch.set_num_threads(max(1, job.threads))
@@ -115,6 +118,12 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         grid.load_state_dict(state["grid"])
         rows, start = state["rows"], state["episode"] + 1
         wall_offset, env_steps = state["wall_s"], state["env_steps"]
+    resolved = {"task": job.task, "agent": job.agent, "seed": job.seed, "episodes": episodes, "bench": job.config}
+    resolved["agent_config"] = (
+        dataclasses.asdict(config.sac) if job.agent == "sac" else agent_config(config, job.agent, job.seed).to_dict()
+    )
+    (folder / "config.json").write_text(json.dumps(resolved, indent=2, sort_keys=True))
+    writer = _tensorboard(folder)
     snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
     (folder / "visits").mkdir(exist_ok=True)
     started = time.perf_counter()
@@ -136,6 +145,10 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
             **result.stats,
         )
         rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
+        if writer is not None:
+            for key, value in rows[-1].items():
+                if key != "episode" and isinstance(value, float) and not math.isnan(value):
+                    writer.add_scalar(key, value, episode)
         if episode + 1 in snapshots:
             tmp = folder / "visits" / f"episode_{episode + 1:06d}.tmp.npy"
             np.save(tmp, grid.counts)
@@ -149,11 +162,15 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
                 "wall_s": rows[-1]["wall_s"],
                 "env_steps": env_steps,
             }
+            if writer is not None:
+                writer.flush()
             _save_checkpoint(folder, trainer, state)
         _write_json(
             folder / "progress.json",
             {"status": "running", "episode": episode + 1, "episodes": episodes, "return": result.ret},
         )
+    if writer is not None:
+        writer.close()
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     if job.record_gif:
         from tilted_envs.demo import save_gif
@@ -179,6 +196,14 @@ def _make_trainer(job: Job, config: Any, total_steps: int) -> Any:
     from baselines.agents.mpc import MPCTrainer
 
     return MPCTrainer(job.task, agent_config(config, job.agent, job.seed))
+
+
+def _tensorboard(folder: Path) -> Any:
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is optional
+        return None
+    return SummaryWriter(str(folder / "tensorboard"))
 
 
 def _find_checkpoint(folder: Path) -> Path | None:

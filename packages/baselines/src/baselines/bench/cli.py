@@ -34,7 +34,11 @@ def parser() -> argparse.ArgumentParser:
         help="override a bench value (episodes=20, sac.learning_starts=500) or an MPC agent value "
         "(agent.planner.iterations=5); repeatable",
     )
-    p.add_argument("--workers", type=int, help=f"parallel jobs (default: the cores, {available_cores()})")
+    p.add_argument(
+        "--workers",
+        type=int,
+        help=f"parallel jobs (default: the cores, {available_cores()}); with --ray, Ray schedules by CPUs instead",
+    )
     p.add_argument("--threads", type=int, help="torch threads per job (default: cores // workers)")
     p.add_argument(
         "--ray",
