@@ -26,7 +26,16 @@ import torch
 from ai_agent.agent import Agent
 from ai_agent.config import AgentConfig
 
-__all__ = ["METRIC_FIELDS", "RunConfig", "run", "run_episode"]
+__all__ = [
+    "METRIC_FIELDS",
+    "RunConfig",
+    "log_scalars",
+    "read_metrics",
+    "run",
+    "run_episode",
+    "tensorboard_writer",
+    "write_metrics",
+]
 
 METRIC_FIELDS = [
     "episode",
@@ -84,12 +93,22 @@ def run_episode(
     return total, success, steps, agent.end_episode(evaluation=evaluation)
 
 
-def _writer(out: Path) -> Any:
+def tensorboard_writer(folder: Path) -> Any:
+    """A SummaryWriter on ``folder/tensorboard``, or None when tensorboard is not installed."""
     try:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:  # tensorboard is optional
         return None
-    return SummaryWriter(str(out / "tensorboard"))
+    return SummaryWriter(str(folder / "tensorboard"))
+
+
+def log_scalars(writer: Any, row: dict[str, Any], step: int) -> None:
+    """Every finite float of a metrics row as a TensorBoard scalar (no-op without a writer)."""
+    if writer is None:
+        return
+    for key, value in row.items():
+        if key != "episode" and isinstance(value, float) and not math.isnan(value):
+            writer.add_scalar(key, value, step)
 
 
 def run(
@@ -122,7 +141,7 @@ def run(
         (out / "config.json").write_text(
             json.dumps({"run": _jsonable(config), "agent": agent_config.to_dict()}, indent=2)
         )
-    writer = _writer(out)
+    writer = tensorboard_writer(out)
     started = time.perf_counter()
     for episode in range(start_episode, config.episodes):
         row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
@@ -141,11 +160,9 @@ def run(
             **{k: stats.get(k, math.nan) for k in METRIC_FIELDS if k in stats},
         )
         rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
-        _write_csv(out / "metrics.csv", rows)
+        write_metrics(out / "metrics.csv", rows)
+        log_scalars(writer, rows[-1], episode)
         if writer is not None:
-            for key, value in rows[-1].items():
-                if key != "episode" and isinstance(value, float) and not math.isnan(value):
-                    writer.add_scalar(key, value, episode)
             writer.flush()
         state = {
             "agent": agent.state_dict(),
@@ -165,10 +182,11 @@ def run(
     return rows
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+def write_metrics(path: Path, rows: list[dict[str, Any]], fields: list[str] = METRIC_FIELDS) -> None:
+    """Write ``rows`` as ``metrics.csv`` with columns ``fields``, atomically (floats to 6 digits)."""
     tmp = path.with_suffix(".tmp")
     with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+        w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         for row in rows:
             w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})

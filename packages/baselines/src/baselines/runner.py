@@ -17,7 +17,6 @@ Episode ``e`` resets the env with ``seed + e``; evaluation episodes use ``seed +
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -30,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ai_agent.loop import log_scalars, read_metrics, tensorboard_writer, write_metrics
 
 __all__ = ["METRIC_FIELDS", "Job", "read_metrics", "run_job"]
 
@@ -123,7 +124,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         dataclasses.asdict(config.sac) if job.agent == "sac" else agent_config(config, job.agent, job.seed).to_dict()
     )
     (folder / "config.json").write_text(json.dumps(resolved, indent=2, sort_keys=True))
-    writer = _tensorboard(folder)
+    writer = tensorboard_writer(folder)
     snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
     (folder / "visits").mkdir(exist_ok=True)
     started = time.perf_counter()
@@ -145,16 +146,13 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
             **result.stats,
         )
         rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
-        if writer is not None:
-            for key, value in rows[-1].items():
-                if key != "episode" and isinstance(value, float) and not math.isnan(value):
-                    writer.add_scalar(key, value, episode)
+        log_scalars(writer, rows[-1], episode)
         if episode + 1 in snapshots:
             tmp = folder / "visits" / f"episode_{episode + 1:06d}.tmp.npy"
             np.save(tmp, grid.counts)
             tmp.replace(folder / "visits" / f"episode_{episode + 1:06d}.npy")
         if (episode + 1) % config.checkpoint_every == 0 or episode + 1 == episodes:
-            _write_csv(folder / "metrics.csv", rows)
+            write_metrics(folder / "metrics.csv", rows, METRIC_FIELDS)
             state = {
                 "rows": rows,
                 "grid": grid.state_dict(),
@@ -198,14 +196,6 @@ def _make_trainer(job: Job, config: Any, total_steps: int) -> Any:
     return MPCTrainer(job.task, agent_config(config, job.agent, job.seed))
 
 
-def _tensorboard(folder: Path) -> Any:
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard is optional
-        return None
-    return SummaryWriter(str(folder / "tensorboard"))
-
-
 def _find_checkpoint(folder: Path) -> Path | None:
     for name in ("checkpoint", "checkpoint.old"):
         if (folder / name / "runner.pt").exists():
@@ -228,23 +218,7 @@ def _save_checkpoint(folder: Path, trainer: Any, state: dict[str, Any]) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    tmp.replace(path)
-
-
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data))
     tmp.replace(path)
-
-
-def read_metrics(path: str | Path) -> list[dict[str, float]]:
-    """A run's ``metrics.csv`` as rows of floats."""
-    with Path(path).open() as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
