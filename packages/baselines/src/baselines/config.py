@@ -9,7 +9,6 @@ field of the MPC agents' :class:`ai_agent.AgentConfig`.
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -205,7 +204,3 @@ def agent_config(config: BenchConfig, agent: str, seed: int, device: str = "cpu"
     result.objective.intrinsic = agent == "ai"
     result.seed, result.device = seed, device
     return result
-
-
-def config_json(config: BenchConfig) -> str:
-    return json.dumps(config.to_dict(), indent=2, sort_keys=True)

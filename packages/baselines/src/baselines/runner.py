@@ -104,12 +104,19 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "error.txt").unlink(missing_ok=True)
 
-    probe = gym.make(job.task)
-    half_extents = probe.unwrapped.layout.accessible_half_extents
-    max_steps = probe.spec.max_episode_steps if probe.spec is not None else None
-    probe.close()
-    trainer = _make_trainer(job, config, episodes * (max_steps or 1000))
-    grid = VisitationGrid(half_extents, config.grid)
+    if job.agent == "sac":
+        from baselines.agents.sac import SACTrainer
+
+        max_steps = gym.spec(job.task).max_episode_steps or 1000
+        trainer: Any = SACTrainer(job.task, config.sac, job.seed, total_steps=episodes * max_steps)
+        own_config = dataclasses.asdict(config.sac)
+    else:
+        from baselines.agents.mpc import MPCTrainer
+
+        mpc_config = agent_config(config, job.agent, job.seed)
+        trainer = MPCTrainer(job.task, mpc_config)
+        own_config = mpc_config.to_dict()
+    grid = VisitationGrid(trainer.env.unwrapped.layout.accessible_half_extents, config.grid)
     rows: list[dict[str, Any]] = []
     start, wall_offset, env_steps = 0, 0.0, 0
     checkpoint = _find_checkpoint(folder)
@@ -120,9 +127,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         rows, start = state["rows"], state["episode"] + 1
         wall_offset, env_steps = state["wall_s"], state["env_steps"]
     resolved = {"task": job.task, "agent": job.agent, "seed": job.seed, "episodes": episodes, "bench": job.config}
-    resolved["agent_config"] = (
-        dataclasses.asdict(config.sac) if job.agent == "sac" else agent_config(config, job.agent, job.seed).to_dict()
-    )
+    resolved["agent_config"] = own_config
     (folder / "config.json").write_text(json.dumps(resolved, indent=2, sort_keys=True))
     writer = tensorboard_writer(folder)
     snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
@@ -182,18 +187,6 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
     _write_json(folder / "done.json", summary)
     return summary
-
-
-def _make_trainer(job: Job, config: Any, total_steps: int) -> Any:
-    from baselines.config import agent_config
-
-    if job.agent == "sac":
-        from baselines.agents.sac import SACTrainer
-
-        return SACTrainer(job.task, config.sac, job.seed, total_steps)
-    from baselines.agents.mpc import MPCTrainer
-
-    return MPCTrainer(job.task, agent_config(config, job.agent, job.seed))
 
 
 def _find_checkpoint(folder: Path) -> Path | None:

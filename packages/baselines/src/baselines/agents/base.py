@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
+import gymnasium as gym
 import numpy as np
 
 __all__ = ["EpisodeResult", "Trainer"]
@@ -29,6 +30,9 @@ class EpisodeResult:
 
 class Trainer(Protocol):
     """An agent learning on one task; the runner owns episodes, metrics and checkpoints."""
+
+    env: gym.Env
+    """An env of the task (the runner reads its table layout for the visitation grid)."""
 
     def train_episode(self, seed: int) -> EpisodeResult:
         """Run one training episode from ``reset(seed=seed)`` and learn from it."""

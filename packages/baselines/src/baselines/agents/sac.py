@@ -65,7 +65,7 @@ class SACTrainer:
         self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
         self._wrapper = SeededResets(Monitor(gym.make(task), info_keywords=("is_success",)), seed)
         self.vec_env = DummyVecEnv([lambda: self._wrapper])
-        self.eval_env = gym.make(task)
+        self.env = gym.make(task)  # evaluation episodes run here
         self.model = SAC(
             "MlpPolicy",
             self.vec_env,
@@ -98,7 +98,7 @@ class SACTrainer:
 
     def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
         size = self.render_size
-        env = gym.make(self.task, render_mode="rgb_array", width=size, height=size) if render else self.eval_env
+        env = gym.make(self.task, render_mode="rgb_array", width=size, height=size) if render else self.env
         obs, _ = env.reset(seed=seed)
         total, success, steps, done = 0.0, False, 0, False
         positions: list[np.ndarray] = []
@@ -148,4 +148,4 @@ class SACTrainer:
 
     def close(self) -> None:
         self.vec_env.close()
-        self.eval_env.close()
+        self.env.close()

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.bench.executor import execute
+from baselines.bench.executor import available_cores, execute
 from baselines.bench.report import write_report
 from baselines.config import BenchConfig, validate
 from baselines.runner import Job
@@ -33,10 +33,6 @@ class BenchResult:
     @property
     def failed(self) -> list[str]:
         return [name for name, r in self.results.items() if r["status"] == "failed"]
-
-
-def available_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def prepare_out(out: Path, config: BenchConfig) -> None:

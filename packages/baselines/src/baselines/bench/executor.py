@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -20,9 +21,14 @@ from tqdm import tqdm
 
 from baselines.runner import Job, run_job
 
-__all__ = ["execute"]
+__all__ = ["available_cores", "execute"]
 
 POLL_S = 0.5
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its affinity mask, not the machine's total)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _fraction(job: Job) -> tuple[float, str]:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.bench.executor import available_cores
 from baselines.config import AGENTS, TASKS
 from baselines.runner import read_metrics
 
@@ -257,7 +258,7 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [f"# Bench report{': ' + title if title else ''}", ""]
     lines.append(f"Written {now} on {platform.node()} ({platform.processor() or platform.machine()}, ")
-    lines[-1] += f"{_cores()} cores, Python {platform.python_version()})."
+    lines[-1] += f"{available_cores()} cores, Python {platform.python_version()})."
     recorded = bench / "command.txt"
     if not command and recorded.exists():
         command = recorded.read_text().strip()
@@ -307,22 +308,3 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
     tmp.write_text("\n".join(lines) + "\n")
     tmp.replace(path)
     return path
-
-
-def _cores() -> int:
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
-def describe(runs: dict[tuple[str, str], list[RunSummary]]) -> dict[str, Any]:
-    """A JSON-able summary (per task and agent) for scripts and tests."""
-    out: dict[str, Any] = {}
-    for (task, agent), group in runs.items():
-        out.setdefault(task, {})[agent] = {
-            "seeds": len(group),
-            "first_success": [r.first_success for r in group],
-            "coverage": [r.last["coverage"] for r in group],
-            "final_eval_return": [r.final_eval_return for r in group],
-        }
-    return out
