@@ -95,11 +95,22 @@ class ObjectiveConfig:
 
     intrinsic: bool = True
     """False gives the non-intrinsic agent: the extrinsic term only, everything else identical."""
-    estimator: Literal["mutual_information", "lautum"] = "mutual_information"
+    estimator: Literal[
+        "mutual_information", "lautum", "pairwise_kl", "pairwise_bhattacharyya", "jensen_renyi", "disagreement"
+    ] = "mutual_information"
+    """The information gain: ``mutual_information`` and ``lautum`` are nested Monte Carlo over the members'
+    own trajectories (an E x E likelihood pass); the others are closed-form in the E member predictions
+    along one shared trajectory per candidate (``propagation``), at the cost of the rollout alone."""
+    propagation: Literal["members", "sample", "mean"] = "members"
+    """How imagined trajectories are propagated: ``members``, each member along its own sampled trajectory
+    (the original; required by the nested-MC estimators); ``sample``, one trajectory per candidate with a
+    member drawn at random each step (PETS' TS1); ``mean``, one trajectory along the members' mean."""
     leave_one_out: bool = True
-    """Mutual information with each member's own sample left out of the inner mixture (paper eq. 6)."""
-    log_likelihood_clamp: float = -1000.0
-    """Per-step, per-dimension floor of the log-likelihoods (the original's -mll)."""
+    """Leave each member out of its own inner mixture (paper eq. 6); for the pairwise estimators, the inner
+    sum runs over the E - 1 other members."""
+    log_likelihood_clamp: float | None = -1000.0
+    """Per-step, per-dimension floor of the log-likelihoods (the original's -mll); for the pairwise
+    estimators, the matching cap on each dimension's distance (None: no floor, no cap)."""
     reward_weight: float = 1e6
     adaptive_weight: Literal["none", "max", "avg"] = "none"
     adaptive_scale: float = 0.0

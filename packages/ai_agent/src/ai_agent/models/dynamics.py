@@ -18,7 +18,7 @@ from ai_agent.config import ModelConfig
 from ai_agent.models.ensemble import EnsembleMLP
 from ai_agent.models.normalizer import RunningNormalizer
 
-__all__ = ["EnsembleDynamics", "Rollout", "gaussian_log_prob"]
+__all__ = ["EnsembleDynamics", "Rollout", "SharedRollout", "gaussian_log_prob"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 
@@ -39,6 +39,25 @@ class Rollout:
     states: Tensor
     reward_mean: Tensor
     reward_sample: Tensor
+
+
+@dataclass
+class SharedRollout:
+    """One imagined trajectory per candidate and every member's prediction along it (normalized units).
+
+    states: ``[N, H + 1, S]`` (index 0 is the start state); prediction_mean, prediction_std:
+    ``[E, N, H, S + 1]``, member e's Gaussian at step t over the next state (the first S entries, from the
+    shared state at t) and the reward (the last, on the shared next state).
+    """
+
+    states: Tensor
+    prediction_mean: Tensor
+    prediction_std: Tensor
+
+    @property
+    def reward_mean(self) -> Tensor:
+        """``[E, N, H]``."""
+        return self.prediction_mean[..., -1]
 
 
 class EnsembleDynamics(nn.Module):
@@ -138,6 +157,44 @@ class EnsembleDynamics(nn.Module):
             reward_means.append(r_mean[..., 0])
             reward_samples.append(r_mean[..., 0] + r_std[..., 0] * eps[t, ..., -1])
         return Rollout(torch.stack(states, dim=2), torch.stack(reward_means, dim=2), torch.stack(reward_samples, dim=2))
+
+    def imagine_shared(
+        self, state: Tensor, actions: Tensor, propagation: str = "sample", generator: torch.Generator | None = None
+    ) -> SharedRollout:
+        """Roll every candidate out along one trajectory, recording all E members' predictions on it.
+
+        ``propagation="sample"`` (PETS' TS1): each step, each candidate's next state is a reparametrized
+        sample of a member drawn uniformly at random, so the trajectory spreads as the model's uncertainty
+        does; ``"mean"``: the members' mean prediction plus their mean std times noise. The state is
+        clipped to the observed bounds. Costs E forward passes per step, like :meth:`imagine`.
+        """
+        if propagation not in ("sample", "mean"):
+            raise ValueError(f"unknown propagation {propagation!r}; allowed: 'sample', 'mean'")
+        n, horizon, _ = actions.shape
+        members, device, size = self.members, actions.device, self.obs_size
+        eps = torch.randn(horizon, n, size, generator=generator, device=device)
+        if propagation == "sample":
+            pick = torch.randint(members, (horizon, 1, n, 1), generator=generator, device=device)
+        # Written in place step by step: stacking H tensors afterwards would copy them all once more.
+        pred_mean = torch.empty(members, n, horizon, size + 1, device=device)
+        pred_std = torch.empty(members, n, horizon, size + 1, device=device)
+        states = torch.empty(n, horizon + 1, size, device=device)
+        states[:, 0] = state
+        s = state.view(1, 1, -1).expand(1, n, -1)
+        for t in range(horizon):
+            a = actions[:, t].unsqueeze(0)
+            mean, std = self.predict(s, a)  # [E, N, S]
+            if propagation == "sample":
+                index = pick[t].expand(1, n, size)
+                chosen = mean.gather(0, index)[0] + std.gather(0, index)[0] * eps[t]
+            else:
+                chosen = mean.mean(dim=0) + std.mean(dim=0) * eps[t]
+            s = self.clip_state(chosen).unsqueeze(0)
+            r_mean, r_std = self.predict_reward(s, a)
+            states[:, t + 1] = s[0]
+            pred_mean[:, :, t, :size], pred_mean[:, :, t, size:] = mean, r_mean
+            pred_std[:, :, t, :size], pred_std[:, :, t, size:] = std, r_std
+        return SharedRollout(states, pred_mean, pred_std)
 
 
 def _cat_members(x: Tensor, y: Tensor) -> Tensor:

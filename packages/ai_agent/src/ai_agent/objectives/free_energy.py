@@ -12,10 +12,20 @@ import torch
 from torch import Tensor
 
 from ai_agent.config import ObjectiveConfig
-from ai_agent.models.dynamics import EnsembleDynamics, Rollout, gaussian_log_prob
+from ai_agent.models.dynamics import EnsembleDynamics, Rollout, SharedRollout, gaussian_log_prob
+from ai_agent.objectives.closed_form import (
+    Distance,
+    disagreement,
+    jensen_renyi_divergence,
+    kl_cap,
+    pairwise_information,
+)
 from ai_agent.objectives.information_gain import lautum_information, mutual_information
 
-__all__ = ["ExpectedFreeEnergy", "trajectory_log_likelihoods"]
+__all__ = ["NESTED_ESTIMATORS", "ExpectedFreeEnergy", "trajectory_log_likelihoods"]
+
+NESTED_ESTIMATORS = ("mutual_information", "lautum")
+"""Estimators that need every member's own trajectory (and the E x E likelihood pass)."""
 
 
 def trajectory_log_likelihoods(
@@ -75,6 +85,14 @@ class ExpectedFreeEnergy:
             raise ValueError(
                 f"the information gain needs an ensemble of at least 2 members, got model.members={dynamics.members}"
             )
+        nested = config.estimator in NESTED_ESTIMATORS
+        if config.intrinsic and nested != (config.propagation == "members"):
+            raise ValueError(
+                f"objective.estimator={config.estimator!r} needs "
+                + ("objective.propagation='members'" if nested else "objective.propagation='sample' or 'mean'")
+                + f", got {config.propagation!r}: the nested-MC estimators ({', '.join(NESTED_ESTIMATORS)}) score the "
+                "members' own trajectories, the closed-form ones the members' predictions on a shared trajectory"
+            )
         self.dynamics, self.config = dynamics, config
         self.action_low, self.action_high = action_low, action_high
         self.reward_weight = config.reward_weight
@@ -117,19 +135,51 @@ class ExpectedFreeEnergy:
         self, state: Tensor, candidates: Tensor, evaluation: bool = False, generator: torch.Generator | None = None
     ) -> tuple[Tensor, dict[str, Tensor]]:
         """Values ``[N]`` of candidates ``[N, H, A]`` in [-1, 1] from the normalized state ``[S]``."""
-        dynamics = self.dynamics
+        dynamics, c = self.dynamics, self.config
         actions = dynamics.normalize_action(self.to_env_actions(candidates))
-        rollout = dynamics.imagine(state, actions, generator)
-        extrinsic = dynamics.denormalize_reward(rollout.reward_mean.unsqueeze(-1))[..., 0].mean(dim=0).sum(dim=-1)
-        if evaluation or not self.config.intrinsic:
-            return extrinsic, {"extrinsic": extrinsic}
-        log_lik = trajectory_log_likelihoods(
-            dynamics, rollout, actions, self.config.log_likelihood_clamp, self.config.include_rewards
-        )
-        if self.config.posterior:
-            log_lik = log_lik + self.posterior_log_weights.view(-1, 1, 1)
-        if self.config.estimator == "lautum":
-            info = lautum_information(log_lik)
+        with_information = c.intrinsic and not evaluation
+        if c.propagation != "members":
+            shared = dynamics.imagine_shared(state, actions, c.propagation, generator)
+            extrinsic = self._extrinsic(shared.reward_mean)
+            if not with_information:
+                return extrinsic, {"extrinsic": extrinsic}
+            info = self._closed_form(shared)
         else:
-            info = mutual_information(log_lik, self.config.leave_one_out)
+            rollout = dynamics.imagine(state, actions, generator)
+            extrinsic = self._extrinsic(rollout.reward_mean)
+            if not with_information:
+                return extrinsic, {"extrinsic": extrinsic}
+            log_lik = trajectory_log_likelihoods(dynamics, rollout, actions, c.log_likelihood_clamp, c.include_rewards)
+            if c.posterior:
+                log_lik = log_lik + self.posterior_log_weights.view(-1, 1, 1)
+            if c.estimator == "lautum":
+                info = lautum_information(log_lik)
+            else:
+                info = mutual_information(log_lik, c.leave_one_out)
         return info + self.reward_weight * extrinsic, {"extrinsic": extrinsic, "information_gain": info}
+
+    def _extrinsic(self, reward_mean: Tensor) -> Tensor:
+        """De-normalized reward means ``[E, N, H]``, averaged over members and summed over the horizon."""
+        return self.dynamics.denormalize_reward(reward_mean.unsqueeze(-1))[..., 0].mean(dim=0).sum(dim=-1)
+
+    def _closed_form(self, shared: SharedRollout) -> Tensor:
+        """A closed-form estimator on the members' predictions along the shared trajectory, summed over H."""
+        c = self.config
+        mean, std = shared.prediction_mean, shared.prediction_std  # [E, N, H, S + 1]
+        if not c.include_rewards:
+            mean, std = mean[..., :-1], std[..., :-1]
+        fixed_std = self.dynamics.config.fixed_std
+        if fixed_std is not None:
+            std = std[:1]  # one std for every member: the estimators take their cheaper symmetric path
+        if c.estimator == "jensen_renyi":
+            per_step = jensen_renyi_divergence(mean, std)
+        elif c.estimator == "disagreement":
+            per_step = disagreement(mean, std)
+        else:
+            distance: Distance = "kl" if c.estimator == "pairwise_kl" else "bhattacharyya"
+            cap = None
+            if c.log_likelihood_clamp is not None:
+                cap = kl_cap(fixed_std if fixed_std is not None else std.mean(dim=0), c.log_likelihood_clamp)
+            weights = self.posterior_log_weights if c.posterior else None
+            per_step = pairwise_information(mean, std, distance, c.leave_one_out, weights, cap)
+        return per_step.sum(dim=-1)
