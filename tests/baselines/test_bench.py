@@ -68,13 +68,26 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             assert (resolved["task"], resolved["agent"], resolved["episodes"]) == (task, agent, len(rows))
             if agent != "sac":
                 assert resolved["agent_config"]["objective"]["intrinsic"] == (agent == "ai")
+                planned = rows[1:]  # episode 0 acts at random
+                assert all(0.0 < r["model_error_horizon_m"] < 1.0 and 0.0 < r["model_error_1step_m"] for r in planned)
+                assert all(math.isfinite(r["extrinsic_mean"]) and r["value_spread"] >= 0 for r in planned)
+                if agent == "ai":
+                    assert all(0.0 <= r["saturated_fraction"] <= 1.0 for r in planned)
+                    assert all(r["information_gain_first"] <= r["information_gain_max"] + 1e-6 for r in planned)
+                else:
+                    assert all(math.isnan(r["information_gain_mean"]) for r in rows)
+            else:
+                assert all(math.isnan(r["model_error_1step_m"]) and math.isnan(r["value_spread"]) for r in rows)
             assert list((run / "tensorboard").glob("events.out.tfevents.*"))
             gif = run / "eval.gif"
             assert gif.read_bytes()[:6] == b"GIF89a"
             assert f"({gif.relative_to(out)})" in report
     for label in ("active inference", "non-intrinsic MPC", "SAC"):
         assert report.count(f"| {label} | 1 |") == 2
-    for name in ("eval_return", "coverage", "train_return", *(f"visits_{t}" for t in TASKS)):
+    assert report.count("| first success |") == len(TASKS)  # the per-seed tables
+    figures = ["eval_return", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
+    figures += ["information_gain_first", "saturated_fraction", "value_spread", "model_error_horizon_m"]
+    for name in (*figures, *(f"visits_{t}" for t in TASKS)):
         _png_ok(out / "figures" / f"{name}.png")
         assert f"figures/{name}.png" in report
 

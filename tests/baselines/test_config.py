@@ -39,7 +39,7 @@ def test_config_round_trips_through_a_dict() -> None:
 @pytest.mark.parametrize(
     ("preset", "overrides", "message"),
     [
-        ("fastest", [], "unknown preset 'fastest'; allowed: smoke, default, paper"),
+        ("fastest", [], "unknown preset 'fastest'; allowed: smoke, default, long, paper"),
         ("smoke", ["episode=3"], "unknown bench key 'episode'; allowed: seeds, episodes"),
         ("smoke", ["episodes=three"], "episodes must be an integer, got 'three'"),
         ("smoke", ["episodes=0"], "episodes must be >= 1, got 0"),
@@ -67,7 +67,7 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     [
         (["--tasks", "TiltedPushing-v9"], "unknown task 'TiltedPushing-v9'; allowed: TiltedPushing-v0, Tilted"),
         (["--agents", "ai,ppo"], "unknown agent 'ppo'; allowed: ai, non-intrinsic, sac"),
-        (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, paper"),
+        (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, long, paper"),
         (["--set", "sac.gamma=high"], "sac.gamma must be a number, got 'high'"),
         (["--seeds", "0"], "seeds must be >= 1, got 0"),
         (["--workers", "0"], "--workers must be >= 1, got 0"),

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
+from torch import Tensor
 
 from ai_agent.config import AgentConfig, make_config
 from ai_agent.models.dynamics import EnsembleDynamics
@@ -77,6 +78,13 @@ class Agent:
         self._planning_time = 0.0
         self._planning_steps = 0
         self._last_info: dict[str, float] = {}
+        # Diagnostics of the executed plans draw from their own generator, so that switching them off (or
+        # changing them) leaves the agent's behaviour unchanged.
+        self.diagnostics_generator = torch.Generator(device=self.device).manual_seed(c.seed + 1)
+        self._diagnostics: dict[str, list[float]] = {}
+        self.last_prediction_mse: dict[str, np.ndarray] = {}
+        """Per-dimension mean squared errors (raw units) of the model's predictions on the last training
+        episode, before it was trained on: ``one_step`` and ``horizon`` (open loop over the planning horizon)."""
 
     # ------------------------------------------------------------------ acting
     @property
@@ -96,6 +104,10 @@ class Agent:
                 return self.objective(state, candidates, evaluation=evaluation, generator=self.generator)[0]
 
             plan, info = self.planner.plan(objective, state, self.generator, remember=not evaluation)
+            if not evaluation:
+                diagnosis = self.objective.diagnose(state, plan, self.diagnostics_generator)
+                for key, value in {**diagnosis, "value_spread": info["value_spread"]}.items():
+                    self._diagnostics.setdefault(key, []).append(value)
         first = self.objective.to_env_actions(plan[0]).cpu().numpy()
         self._planning_time += time.perf_counter() - start
         self._planning_steps += 1
@@ -139,12 +151,21 @@ class Agent:
         self.objective.start_episode()
         if evaluation:
             return stats
+        stats.update(self._diagnostics_summary())
         if not self._current["act"]:
             raise RuntimeError("end_episode() without any observe() since the last episode")
         episode = Episode(
             np.stack(self._current["obs"]), np.stack(self._current["act"]), np.array(self._current["rew"])
         )
         self._current = {"obs": [], "act": [], "rew": []}
+        if self.episodes_seen > 0:  # a fitted model (and normalizers) to judge
+            self.last_prediction_mse = self.prediction_mse(episode)
+            stats.update(
+                {
+                    f"model_rmse_{k}": float(np.sqrt(np.mean(v / self._obs_var())))
+                    for k, v in self.last_prediction_mse.items()
+                }
+            )
         self.buffer.add(episode)
         self.dynamics.update_normalizers(episode.observations, episode.actions, episode.rewards)
         if not self.exploring_randomly:
@@ -154,6 +175,52 @@ class Agent:
         fit = self.trainer.fit(self.buffer, self.rng, self.generator)
         stats.update(fit, fit_s=time.perf_counter() - start, reward_weight=float(self.objective.reward_weight))
         return stats
+
+    def _diagnostics_summary(self) -> dict[str, float]:
+        """Per-episode summaries of the executed plans' diagnostics (empty after a random episode)."""
+        d, self._diagnostics = self._diagnostics, {}
+        out: dict[str, float] = {}
+        if "information_gain" in d:
+            # The first planned step's plan is scored under a uniform posterior (the within-episode posterior
+            # log-weights start at 0); later ones carry the weights' differences, which grow with every step.
+            out["information_gain_first"] = float(d["information_gain"][0])
+            out["information_gain_mean"] = float(np.mean(d["information_gain"]))
+            out["information_gain_max"] = float(np.max(d["information_gain"]))
+        for key in ("extrinsic", "saturated_fraction", "value_spread"):
+            if key in d:
+                out[f"{key}_mean" if key == "extrinsic" else key] = float(np.nanmean(d[key]))
+        return out
+
+    def _obs_var(self) -> np.ndarray:
+        """The observation normalizer's variance (raw units), to express errors in normalized units."""
+        return np.square(self.dynamics.obs_std.cpu().numpy().astype(np.float64))
+
+    @torch.no_grad()
+    def prediction_mse(self, episode: Episode, horizon: int | None = None) -> dict[str, np.ndarray]:
+        """Per-dimension mean squared errors (raw units) of the ensemble-mean predictions on ``episode``.
+
+        ``one_step``: from every real state with the real action. ``horizon``: open loop from every start
+        state over ``horizon`` steps (default: the planning horizon, at most the episode's length), each
+        member on its own mean trajectory with the executed actions, clipped like the imagined states;
+        the error is that of the members' mean at the last step.
+        """
+        d = self.dynamics
+        t = lambda x: torch.as_tensor(x, dtype=torch.float32, device=self.device)  # noqa: E731
+        obs, act = d.normalize_obs(t(episode.observations)), d.normalize_action(t(episode.actions))
+        std = d.obs_std
+
+        def raw_error(predicted: Tensor, target: Tensor) -> np.ndarray:
+            diff = (predicted - target) * std
+            return diff.square().mean(dim=0).double().cpu().numpy()
+
+        one_step = d.predict(obs[:-1].unsqueeze(0), act.unsqueeze(0))[0].mean(dim=0)
+        steps = len(episode.actions)
+        h = min(horizon or self.config.planner.horizon, steps)
+        starts = steps - h + 1
+        s = obs[:starts].unsqueeze(0).expand(d.members, -1, -1)
+        for k in range(h):
+            s = d.clip_state(d.predict(s, act[k : k + starts].unsqueeze(0))[0])
+        return {"one_step": raw_error(one_step, obs[1:]), "horizon": raw_error(s.mean(dim=0), obs[h : h + starts])}
 
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict[str, Any]:
@@ -173,6 +240,7 @@ class Agent:
             },
             "episodes_seen": self.episodes_seen,
             "torch_rng": self.generator.get_state(),
+            "diagnostics_rng": self.diagnostics_generator.get_state(),
             "numpy_rng": self.rng.bit_generator.state,
         }
 
@@ -193,6 +261,8 @@ class Agent:
         )
         self.episodes_seen = int(state["episodes_seen"])
         self.generator.set_state(state["torch_rng"])
+        if "diagnostics_rng" in state:  # absent in checkpoints written before the diagnostics existed
+            self.diagnostics_generator.set_state(state["diagnostics_rng"])
         self.rng.bit_generator.state = state["numpy_rng"]
 
     def save(self, path: str | Path) -> None:

@@ -51,6 +51,14 @@ METRIC_FIELDS = [
     "model_loss",
     "gradient_steps",
     "reward_weight",
+    "information_gain_first",
+    "information_gain_mean",
+    "information_gain_max",
+    "extrinsic_mean",
+    "saturated_fraction",
+    "value_spread",
+    "model_rmse_one_step",
+    "model_rmse_horizon",
 ]
 CHECKPOINT = "checkpoint.pt"
 

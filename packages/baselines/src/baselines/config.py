@@ -1,7 +1,7 @@
 """What a bench runs: tasks, agents, seeds, budgets and each agent's hyperparameters, as typed presets.
 
 ``smoke`` proves the whole pipeline in about a minute, ``default`` is sized for one hour on a 2-core laptop,
-``paper`` has the paper's budgets (10,000 episodes on TiltedPushing, 30,000 on the Maze) and is meant
+``long`` runs for days on one (resumable: stop and restart it at will), ``paper`` has the paper's budgets (10,000 episodes on TiltedPushing, 30,000 on the Maze) and is meant
 for a cluster (``--ray``). ``--set key=value`` changes any field, ``--set agent.planner.iterations=5`` any
 field of the MPC agents' :class:`ai_agent.AgentConfig`.
 """
@@ -132,7 +132,23 @@ def _paper() -> BenchConfig:
     )
 
 
-PRESETS = {"smoke": _smoke, "default": _default, "paper": _paper}
+def _long() -> BenchConfig:
+    """Long enough to see the paper's picture form on a laptop: 1,000 episodes on TiltedPushing and 3,000 on
+    the Maze, 3 seeds; SAC trains the same number of episodes as the MPC agents (it is not starved: it is
+    the cheapest per episode, and equal episodes means equal interaction)."""
+    return BenchConfig(
+        seeds=3,
+        episodes=1_000,
+        maze_episodes=3_000,
+        sac_episode_factor=1,
+        eval_every=25,
+        snapshots=5,
+        checkpoint_every=5,
+        sac=SACConfig(learning_starts=1_000, buffer_size=100_000),
+    )
+
+
+PRESETS = {"smoke": _smoke, "default": _default, "long": _long, "paper": _paper}
 
 
 def make_bench_config(preset: str = "default", overrides: list[str] | None = None) -> BenchConfig:

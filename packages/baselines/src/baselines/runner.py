@@ -47,6 +47,14 @@ METRIC_FIELDS = [
     "planning_hz",
     "fit_s",
     "model_loss",
+    "information_gain_first",
+    "information_gain_mean",
+    "information_gain_max",
+    "extrinsic_mean",
+    "saturated_fraction",
+    "value_spread",
+    "model_error_1step_m",
+    "model_error_horizon_m",
 ]
 TIMING_FIELDS = ("wall_s", "planning_hz", "fit_s")
 """Columns that depend on the machine's speed; everything else is reproducible from the seed."""

@@ -34,7 +34,14 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-__all__ = ["disagreement", "jensen_renyi_divergence", "kl_cap", "pairwise_distances", "pairwise_information"]
+__all__ = [
+    "capped_fraction",
+    "disagreement",
+    "jensen_renyi_divergence",
+    "kl_cap",
+    "pairwise_distances",
+    "pairwise_information",
+]
 
 Distance = Literal["kl", "bhattacharyya"]
 
@@ -71,6 +78,22 @@ def _pairs(
     mean: Tensor, std: Tensor, distance: Distance, cap: Tensor | float | None
 ) -> tuple[Tensor, Tensor, Tensor, bool]:
     """The distances of the pairs ``(i[p], j[p])``: ``[P, ...]``, i, j, and whether D is symmetric."""
+    per_dim, i, j, symmetric = _per_dimension(mean, std, distance)
+    if isinstance(cap, float | int):
+        per_dim = per_dim.clamp_max_(cap)
+    elif cap is not None:
+        per_dim = torch.minimum(per_dim, cap.to(per_dim.dtype))
+    return per_dim.sum(dim=-1), i, j, symmetric
+
+
+def capped_fraction(mean: Tensor, std: Tensor, cap: Tensor | float, distance: Distance = "kl") -> float:
+    """The fraction of per-dimension pair distances (i != j) at or above ``cap``: where the cap saturates."""
+    per_dim = _per_dimension(mean, std, distance)[0]
+    return float((per_dim >= torch.as_tensor(cap, dtype=per_dim.dtype, device=per_dim.device)).float().mean())
+
+
+def _per_dimension(mean: Tensor, std: Tensor, distance: Distance) -> tuple[Tensor, Tensor, Tensor, bool]:
+    """Per-dimension distances of the pairs ``(i[p], j[p])``: ``[P, ..., D]``, i, j, and whether symmetric."""
     members = _check(mean, std)
     if distance not in ("kl", "bhattacharyya"):
         raise ValueError(f"unknown distance {distance!r}; allowed: 'kl', 'bhattacharyya'")
@@ -92,11 +115,7 @@ def _pairs(
         else:
             avg = 0.5 * (var_i + var_j)
             per_dim = 0.125 * diff2 / avg + 0.5 * torch.log(avg / torch.sqrt(var_i * var_j))
-    if isinstance(cap, float | int):
-        per_dim = per_dim.clamp_max_(cap)
-    elif cap is not None:
-        per_dim = torch.minimum(per_dim, cap.to(per_dim.dtype))
-    return per_dim.sum(dim=-1), i, j, symmetric
+    return per_dim, i, j, symmetric
 
 
 def _member_matrix(pairs: Tensor, i: Tensor, j: Tensor, symmetric: bool, members: int) -> Tensor:

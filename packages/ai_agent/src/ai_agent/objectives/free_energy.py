@@ -15,6 +15,7 @@ from ai_agent.config import ObjectiveConfig
 from ai_agent.models.dynamics import EnsembleDynamics, Rollout, SharedRollout, gaussian_log_prob
 from ai_agent.objectives.closed_form import (
     Distance,
+    capped_fraction,
     disagreement,
     jensen_renyi_divergence,
     kl_cap,
@@ -67,6 +68,27 @@ def trajectory_log_likelihoods(
             total += r_log_p.clamp_min_(clamp) if clamp is not None else r_log_p
         out[:, sl] = total
     return out.view(members, members, n, horizon).sum(dim=-1)
+
+
+def _cross_log_densities(
+    dynamics: EnsembleDynamics, rollout: Rollout, actions: Tensor, include_rewards: bool
+) -> Tensor:
+    """Unclamped per-step, per-dimension log-densities of member i's trajectory under member j != i.
+
+    ``[E (E - 1), N, H, S (+ 1)]``; for diagnostics on a few candidates (it materializes every entry).
+    """
+    members, n, steps, obs = rollout.states.shape
+    inputs = rollout.states[:, :, :-1].reshape(members * n * (steps - 1), obs)
+    targets = rollout.states[:, :, 1:].reshape(1, -1, obs)
+    acts = actions.reshape(1, n * (steps - 1), -1).expand(members, -1, -1).reshape(1, -1, actions.shape[-1])
+    mean, std = dynamics.predict(inputs.unsqueeze(0), acts)  # [E_j, E_i * N * H, S]
+    log_p = gaussian_log_prob(targets, mean, std)
+    if include_rewards:
+        r_mean, r_std = dynamics.predict_reward(targets, acts)
+        log_p = torch.cat((log_p, gaussian_log_prob(rollout.reward_sample.reshape(1, -1, 1), r_mean, r_std)), dim=-1)
+    log_p = log_p.view(members, members, n, steps - 1, -1)
+    off = ~torch.eye(members, dtype=torch.bool, device=log_p.device)
+    return log_p[off]
 
 
 class ExpectedFreeEnergy:
@@ -157,6 +179,39 @@ class ExpectedFreeEnergy:
             else:
                 info = mutual_information(log_lik, c.leave_one_out)
         return info + self.reward_weight * extrinsic, {"extrinsic": extrinsic, "information_gain": info}
+
+    @torch.no_grad()
+    def diagnose(self, state: Tensor, plan: Tensor, generator: torch.Generator | None = None) -> dict[str, float]:
+        """What the objective sees in one plan ``[H, A]``: its information gain, expected return and the
+        fraction of the information term's per-step, per-dimension entries that sit at the clamp (nested
+        MC: cross-member log-likelihoods at the floor; closed form: pair distances at the cap). When nearly
+        all entries are clamped, the information gain no longer tells candidates apart."""
+        _, parts = self(state, plan.unsqueeze(0), generator=generator)
+        out = {"extrinsic": float(parts["extrinsic"][0])}
+        c = self.config
+        if "information_gain" not in parts:
+            return out
+        out["information_gain"] = float(parts["information_gain"][0])
+        clamp = c.log_likelihood_clamp
+        if clamp is None:
+            out["saturated_fraction"] = 0.0
+            return out
+        dynamics = self.dynamics
+        actions = dynamics.normalize_action(self.to_env_actions(plan.unsqueeze(0)))
+        if c.propagation == "members":
+            log_p = _cross_log_densities(
+                dynamics, dynamics.imagine(state, actions, generator), actions, c.include_rewards
+            )
+            out["saturated_fraction"] = float((log_p <= clamp).float().mean())
+        else:
+            shared = dynamics.imagine_shared(state, actions, c.propagation, generator)
+            mean, std = shared.prediction_mean, shared.prediction_std
+            if not c.include_rewards:
+                mean, std = mean[..., :-1], std[..., :-1]
+            cap = kl_cap(std, clamp)
+            distance: Distance = "bhattacharyya" if c.estimator == "pairwise_bhattacharyya" else "kl"
+            out["saturated_fraction"] = capped_fraction(mean, std, cap.mean(dim=0), distance)  # type: ignore[union-attr]
+        return out
 
     def _extrinsic(self, reward_mean: Tensor) -> Tensor:
         """De-normalized reward means ``[E, N, H]``, averaged over members and summed over the horizon."""

@@ -141,7 +141,10 @@ class CrossEntropyPlanner:
         self._previous = plan
         if remember and self.cache is not None:
             self.cache.add(state, plan, std)
-        return plan, {"best_value": best_value, "elite_std": float(std.mean())}
+        finite = values[torch.isfinite(values)]
+        # The spread of the last iteration's values: near 0, CEM has nothing left to tell candidates apart.
+        spread = float(finite.std()) if finite.numel() > 1 else float("nan")
+        return plan, {"best_value": best_value, "elite_std": float(std.mean()), "value_spread": spread}
 
     def _proposals(self, state: Tensor, generator: torch.Generator | None) -> Tensor:
         assert self.cache is not None

@@ -16,6 +16,18 @@ from baselines.agents.base import EpisodeResult
 __all__ = ["MPCTrainer"]
 
 AGENT_FILE = "agent.pt"
+DIAGNOSTICS = (
+    "planning_hz",
+    "fit_s",
+    "model_loss",
+    "information_gain_first",
+    "information_gain_mean",
+    "information_gain_max",
+    "extrinsic_mean",
+    "saturated_fraction",
+    "value_spread",
+)
+"""The agent's per-episode statistics the bench keeps (see ``Agent.end_episode``)."""
 
 
 class MPCTrainer:
@@ -31,8 +43,14 @@ class MPCTrainer:
         ret, success, steps, stats = run_episode(
             self.env, self.agent, seed, on_step=lambda info: positions.append(np.asarray(info["ball_position"]))
         )
-        keep = ("planning_hz", "fit_s", "model_loss")
-        return EpisodeResult(ret, success, steps, positions, {k: float(stats[k]) for k in keep if k in stats})
+        kept = {k: float(stats[k]) for k in DIAGNOSTICS if k in stats}
+        mse = self.agent.last_prediction_mse
+        if mse:
+            # Observation rows 0 and 1 are the ball's table-frame x and y divided by the accessible half-extents.
+            scale = np.asarray(self.env.unwrapped.layout.accessible_half_extents, dtype=np.float64)  # type: ignore[attr-defined]
+            for key, name in (("one_step", "model_error_1step_m"), ("horizon", "model_error_horizon_m")):
+                kept[name] = float(np.sqrt(np.sum(mse[key][:2] * scale**2)))
+        return EpisodeResult(ret, success, steps, positions, kept)
 
     def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
         env = self._render_env() if render else self.env

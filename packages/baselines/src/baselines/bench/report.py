@@ -145,35 +145,85 @@ def table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
     return header + "\n".join(lines) + "\n"
 
 
-def _curves(runs: dict[tuple[str, str], list[RunSummary]], key: str, ylabel: str, path: Path) -> None:
+def _curves(
+    runs: dict[tuple[str, str], list[RunSummary]],
+    key: str,
+    ylabel: str,
+    path: Path,
+    scale: float = 1.0,
+    against_steps: bool = False,
+    symlog: bool = False,
+) -> bool:
+    """Mean ± std over seeds of ``key`` against training episodes (or env steps), one panel per task."""
     import matplotlib.pyplot as plt
 
     tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
     fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 4), squeeze=False)
+    drawn = False
     for ax, task in zip(axes[0], tasks, strict=True):
         for agent in AGENTS:
             group = runs.get((task, agent))
-            if not group:
+            if not group or key not in group[0].rows[0]:
                 continue
             length = min(len(r.rows) for r in group)
-            episodes = np.arange(1, length + 1)
-            values = np.array([[r.rows[i][key] for i in range(length)] for r in group])
+            x_all = (
+                np.array([group[0].rows[i]["env_steps"] for i in range(length)])
+                if against_steps
+                else np.arange(1, length + 1)
+            )
+            values = scale * np.array([[r.rows[i].get(key, math.nan) for i in range(length)] for r in group])
             keep = ~np.isnan(values).any(axis=0)
             if not keep.any():
                 continue
-            mean, std = values[:, keep].mean(axis=0), values[:, keep].std(axis=0)
-            x = episodes[keep]
+            mean, std = values[:, keep].mean(axis=0), values[:, keep].std(axis=0, ddof=1 if len(group) > 1 else 0)
+            x = x_all[keep]
             marker = "." if len(x) <= 60 else None
             ax.plot(x, mean, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} seeds)", marker=marker)
             ax.fill_between(x, mean - std, mean + std, color=COLORS[agent], alpha=0.25)
+            drawn = True
         ax.set_title(task)
-        ax.set_xlabel("training episodes")
+        ax.set_xlabel("env steps" if against_steps else "training episodes")
         ax.set_ylabel(ylabel)
+        if symlog:
+            ax.set_yscale("symlog")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return drawn
+
+
+def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
+    """Per seed: the first successful episode, and coverage and highest ball at fixed episode counts."""
+    longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
+    marks = [m for m in (40, 100, 200, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
+    header = (
+        "| agent | seed | episodes | first success | successes | "
+        + " | ".join(f"coverage / highest at {m} (% / m)" for m in marks)
+        + " |\n|---|---|---|---|---|"
+        + "---|" * len(marks)
+        + "\n"
+    )
+    lines = []
+    for agent in AGENTS:
+        for run in runs.get((task, agent), []):
+            first = run.first_success
+            cells = [
+                f"{100 * run.rows[m - 1]['coverage']:.1f} / {run.rows[m - 1]['max_height']:+.3f}"
+                if m <= len(run.rows)
+                else "—"
+                for m in marks
+            ]
+            successes = int(sum(r["success"] > 0 for r in run.rows))
+            lines.append(
+                f"| {LABELS[agent]} | {run.seed} | {len(run.rows)} | "
+                + ("never" if math.isnan(first) else f"{first:.0f}")
+                + f" | {successes} | "
+                + " | ".join(cells)
+                + " |"
+            )
+    return header + "\n".join(lines) + "\n"
 
 
 def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[float, float], tuple[float, float]]]:
@@ -223,7 +273,7 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
                 continue
             counts = np.load(files[c]).astype(float)
             # Row 0 of the grid is the bottom of the table: origin="lower" puts uphill at the top.
-            ax.imshow(
+            image = ax.imshow(
                 np.where(counts > 0, counts, np.nan),
                 origin="lower",
                 norm=LogNorm(vmin=1, vmax=max(2.0, counts.max())),
@@ -235,6 +285,8 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
                 (x0, y0), (x1, y1) = cell(rect.x0, rect.y0), cell(rect.x1, rect.y1)
                 ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor=color, lw=0.8))
             ax.set_title(f"episode {int(files[c].stem.split('_')[1])}", fontsize=8)
+            bar = fig.colorbar(image, ax=ax, fraction=0.046, pad=0.02)
+            bar.ax.tick_params(labelsize=6)
             if c == 0:
                 ax.set_ylabel(LABELS[agent], fontsize=9)
     fig.suptitle(
@@ -277,13 +329,43 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
         lines.append("No run has written any metrics yet.")
     for task in TASKS:
         if any(k[0] == task for k in runs):
-            lines += [f"## {task}", "", table(task, runs)]
+            lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs)]
     if runs:
         _curves(runs, "eval_return", "evaluation return", figures / "eval_return.png")
-        _curves(runs, "coverage", "coverage of the table", figures / "coverage.png")
+        _curves(runs, "coverage", "coverage of the table (%)", figures / "coverage.png", scale=100.0)
+        _curves(runs, "coverage", "coverage (%)", figures / "coverage_steps.png", scale=100.0, against_steps=True)
+        _curves(runs, "max_height", "highest ball y so far (m)", figures / "max_height.png")
+        _curves(runs, "max_height", "highest ball y (m)", figures / "max_height_steps.png", against_steps=True)
         _curves(runs, "return", "training return", figures / "train_return.png")
         lines += ["## Curves", "", "![evaluation return](figures/eval_return.png)", ""]
-        lines += ["![coverage](figures/coverage.png)", "", "![training return](figures/train_return.png)", ""]
+        lines += ["![coverage](figures/coverage.png)", "", "![coverage over env steps](figures/coverage_steps.png)", ""]
+        lines += ["![highest ball](figures/max_height.png)", ""]
+        lines += ["![highest ball over env steps](figures/max_height_steps.png)", ""]
+        lines += ["![training return](figures/train_return.png)", ""]
+        diagnostics = [
+            ("information_gain_first", "information gain of the first plan (nats)", True),
+            ("saturated_fraction", "entries at the clamp (fraction)", False),
+            ("value_spread", "std of the last CEM iteration's values", True),
+            ("model_error_horizon_m", "open-loop ball error over the horizon (m)", False),
+            ("model_error_1step_m", "one-step ball error (m)", False),
+        ]
+        drawn = [
+            (key, label)
+            for key, label, symlog in diagnostics
+            if _curves(runs, key, label, figures / f"{key}.png", symlog=symlog)
+        ]
+        if drawn:
+            lines += [
+                "## What the MPC agents see",
+                "",
+                "Per training episode: the information gain of the executed plan at the episode's first step (where "
+                "the within-episode posterior is still uniform), the fraction of the information term's per-step, "
+                "per-dimension entries at the clamp, the spread of the last CEM iteration's candidate values, and "
+                "the model's error in the ball position on the episode before it was trained on (one step, and open "
+                "loop over the planning horizon).",
+                "",
+            ]
+            lines += [line for key, label in drawn for line in (f"![{label}](figures/{key}.png)", "")]
         lines += ["## Where the ball went", ""]
         for task in TASKS:
             if _visits(task, runs, figures / f"visits_{task}.png"):
