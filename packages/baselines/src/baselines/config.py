@@ -1,9 +1,10 @@
 """What a bench runs: tasks, agents, seeds, budgets and each agent's hyperparameters, as typed presets.
 
 ``smoke`` proves the whole pipeline in about a minute, ``default`` is sized for one hour on a 2-core laptop,
-``long`` runs for days on one (resumable: stop and restart it at will), ``paper`` has the paper's budgets (10,000 episodes on TiltedPushing, 30,000 on the Maze) and is meant
-for a cluster (``--ray``). ``--set key=value`` changes any field, ``--set agent.planner.iterations=5`` any
-field of the MPC agents' :class:`ai_agent.AgentConfig`.
+``long`` runs for days on one (resumable: stop and restart it at will), ``paper`` has the paper's budgets
+(10,000 episodes on TiltedPushing, 30,000 on the Maze) and is meant for a cluster (``--ray``).
+``--set key=value`` changes any field, ``--set agent.planner.iterations=5`` any field of the MPC agents'
+:class:`ai_agent.AgentConfig`.
 """
 
 from __future__ import annotations
