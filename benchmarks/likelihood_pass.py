@@ -128,8 +128,8 @@ def main() -> None:
             compiled_speedup=round(seconds / c_seconds, 3),
         )
         print(
-            f"torch.compile: {c_seconds * 1000:.1f} ms ({seconds / c_seconds:.2f}x eager), first call {compile_s:.0f} s,"
-            f" largest difference {diff:.3g} nats"
+            f"torch.compile: {c_seconds * 1000:.1f} ms ({seconds / c_seconds:.2f}x eager), "
+            f"first call {compile_s:.0f} s, largest difference {diff:.3g} nats"
         )
     print(json.dumps(result))
 
