@@ -174,3 +174,19 @@ def test_runs_on_cuda(tmp_path: Path) -> None:  # pragma: no cover - needs a GPU
     config.device = "cuda"
     rows = run(RunConfig(ENV_ID, episodes=2, out=tmp_path, eval_every=1), config)
     assert len(rows) == 2
+
+
+def test_imagined_observations_start_at_the_planned_state_and_follow_the_members() -> None:
+    env = gym.make(ENV_ID)
+    config = small_config()
+    config.random_episodes = 0  # type: ignore[attr-defined]
+    agent = Agent(env.observation_space, env.action_space, config)
+    with pytest.raises(RuntimeError, match="needs a planned act"):
+        agent.imagined_observations()
+    obs, _ = env.reset(seed=0)
+    agent.act(obs)
+    paths = agent.imagined_observations()
+    assert paths.shape == (agent.dynamics.members, config.planner.horizon + 1, 2)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(paths[:, 0], np.broadcast_to(obs, paths[:, 0].shape), atol=1e-5)
+    # Untrained members disagree about where the plan leads.
+    assert np.ptp(paths[:, -1], axis=0).max() > 1e-3

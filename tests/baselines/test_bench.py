@@ -186,3 +186,17 @@ def test_the_smoke_preset_runs_on_a_local_ray_instance(tmp_path: Path) -> None:
     report = (out / "report.md").read_text()
     assert all(f"## {task}" in report for task in TASKS)
     assert len(list(out.glob("*/*/seed0/done.json"))) == len(TASKS) * len(AGENTS)
+
+
+def test_imagined_paths_are_drawn_for_any_mpc_run(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float], tmp_path: Path
+) -> None:
+    out, _, _ = smoke
+    run = out / "TiltedPushing-v0" / "ai" / "seed0"
+    cmd = [sys.executable, "-m", "baselines.imagined", str(run), "--out", str(tmp_path / "i.gif"), "--size", "96"]
+    result = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "MUJOCO_GL": "egl"}, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "30 frames" in result.stdout and (tmp_path / "i.gif").read_bytes()[:6] == b"GIF89a"
+    sac = [sys.executable, "-m", "baselines.imagined", str(out / "TiltedPushing-v0" / "sac" / "seed0")]
+    result = subprocess.run(sac, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2 and "is a SAC run: only the MPC agents imagine" in result.stderr

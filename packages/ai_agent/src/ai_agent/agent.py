@@ -82,6 +82,9 @@ class Agent:
         # changing them) leaves the agent's behaviour unchanged.
         self.diagnostics_generator = torch.Generator(device=self.device).manual_seed(c.seed + 1)
         self._diagnostics: dict[str, list[float]] = {}
+        self.last_plan: Tensor | None = None
+        """The last planned action sequence ``[H, A]`` in [-1, 1] (its first action was executed)."""
+        self._last_state: Tensor | None = None
         self.last_prediction_mse: dict[str, np.ndarray] = {}
         """Per-dimension mean squared errors (raw units) of the model's predictions on the last training
         episode, before it was trained on: ``one_step`` and ``horizon`` (open loop over the planning horizon)."""
@@ -104,6 +107,7 @@ class Agent:
                 return self.objective(state, candidates, evaluation=evaluation, generator=self.generator)[0]
 
             plan, info = self.planner.plan(objective, state, self.generator, remember=not evaluation)
+            self.last_plan, self._last_state = plan, state
             if not evaluation:
                 diagnosis = self.objective.diagnose(state, plan, self.diagnostics_generator)
                 for key, value in {**diagnosis, "value_spread": info["value_spread"]}.items():
@@ -175,6 +179,25 @@ class Agent:
         fit = self.trainer.fit(self.buffer, self.rng, self.generator)
         stats.update(fit, fit_s=time.perf_counter() - start, reward_weight=float(self.objective.reward_weight))
         return stats
+
+    @torch.no_grad()
+    def imagined_observations(self) -> np.ndarray:
+        """What each member expects the last plan to do: ``[E, H + 1, S]`` raw observations.
+
+        Each member follows its own mean prediction (no sampling noise) from the state the plan was made
+        in, with the plan's actions, clipped like the imagined states.
+        """
+        if self.last_plan is None or self._last_state is None:
+            raise RuntimeError("imagined_observations() needs a planned act() first (not a random-action step)")
+        d = self.dynamics
+        actions = d.normalize_action(self.objective.to_env_actions(self.last_plan))
+        s = self._last_state.view(1, 1, -1).expand(d.members, 1, -1)
+        states = [s]
+        for t in range(actions.shape[0]):
+            s = d.clip_state(d.predict(s, actions[t].view(1, 1, -1))[0])
+            states.append(s)
+        normalized = torch.cat(states, dim=1)  # [E, H + 1, S]
+        return (normalized * d.obs_std + d.obs_mean).cpu().numpy()
 
     def _diagnostics_summary(self) -> dict[str, float]:
         """Per-episode summaries of the executed plans' diagnostics (empty after a random episode)."""

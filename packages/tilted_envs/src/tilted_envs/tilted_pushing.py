@@ -534,6 +534,13 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         p = self.data.qpos[self._ball_qpos : self._ball_qpos + 3]
         return self._table_rot.T @ (p - self._table_pos)
 
+    def table_to_world(self, points: Any) -> NDArray[np.float64]:
+        """Table-frame points ``[..., 3]`` (m) in the world frame, e.g. to draw markers over a rendering."""
+        p = np.asarray(points, dtype=np.float64)
+        if p.shape[-1:] != (3,):
+            raise ValueError(f"points must have shape [..., 3] (table-frame x, y, z), got {p.shape}")
+        return self._table_pos + p @ self._table_rot.T
+
     def ball_velocity_3d(self) -> NDArray[np.float64]:
         """The ball's linear velocity in the table frame (m/s)."""
         return self._table_rot.T @ self.data.qvel[self._ball_qvel : self._ball_qvel + 3]

@@ -12,6 +12,7 @@ from ai_agent import Agent
 from ai_agent.config import AgentConfig
 from ai_agent.loop import run_episode
 from baselines.agents.base import EpisodeResult
+from baselines.imagined import add_imagined_markers
 
 __all__ = ["MPCTrainer"]
 
@@ -60,6 +61,8 @@ class MPCTrainer:
         def on_step(info: dict[str, Any]) -> None:
             positions.append(np.asarray(info["ball_position"]))
             if render:
+                # Each frame: the plan that chose this step's action as each member imagines it, the real path.
+                add_imagined_markers(env, self.agent, positions)
                 frames.append(env.render())
 
         ret, success, steps, stats = run_episode(env, self.agent, seed, evaluation=True, on_step=on_step)
