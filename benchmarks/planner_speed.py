@@ -190,20 +190,23 @@ def estimator_report(args: argparse.Namespace) -> None:
     start = time.perf_counter()
     fit_agent.trainer.fit(fit_agent.buffer, fit_agent.rng, fit_agent.generator)
     fit_s = time.perf_counter() - start
-    for name in ["mutual_information", *names]:
-        agent = agents[name]
-        times = []
-        for _ in range(args.repeats):
-            for state in states:
-                start = time.perf_counter()
+    # Interleaved: every estimator plans from the same state before the next state, so the shared machine's
+    # load changes hit all of them alike.
+    times: dict[str, list[float]] = {name: [] for name in ["mutual_information", *names]}
+    for _ in range(args.repeats):
+        for state in states:
+            for name in times:
+                agent = agents[name]
 
                 def objective(c: torch.Tensor, agent: Agent = agent, state: torch.Tensor = state) -> torch.Tensor:
                     return agent.objective(state, c, generator=agent.generator)[0]
 
+                start = time.perf_counter()
                 agent.planner.plan(objective, state, agent.generator, remember=False)
-                times.append(time.perf_counter() - start)
+                times[name].append(time.perf_counter() - start)
                 agent.planner.reset()
-        plan_s = float(np.median(times))
+    for name, measured in times.items():
+        plan_s = float(np.median(measured))
         results[name] = {"plan_hz": round(1.0 / plan_s, 2), "fit_s": round(fit_s, 2), **agreement[name]}
     header = f"{'estimator':24s} {'plan Hz':>8s} {'fit s':>6s} {'rank corr':>9s} {'rank corr IG':>12s} {'elites':>7s}"
     print(header)

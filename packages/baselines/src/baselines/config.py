@@ -135,17 +135,19 @@ def _paper() -> BenchConfig:
 
 def _long() -> BenchConfig:
     """Long enough to see the paper's picture form on a laptop: 1,000 episodes on TiltedPushing and 3,000 on
-    the Maze, 3 seeds; SAC trains the same number of episodes as the MPC agents (it is not starved: it is
-    the cheapest per episode, and equal episodes means equal interaction)."""
+    the Maze, 3 seeds; SAC trains 3x the MPC agents' episodes (at least equal interaction; more is cheap)."""
     return BenchConfig(
         seeds=3,
         episodes=1_000,
         maze_episodes=3_000,
-        sac_episode_factor=1,
+        sac_episode_factor=3,
         eval_every=25,
         snapshots=5,
         checkpoint_every=5,
-        sac=SACConfig(learning_starts=1_000, buffer_size=100_000),
+        # The paper's estimator, stated so that the settings recorded with a long bench pin it: a change of
+        # the fast preset's defaults cannot slip into a run that resumes.
+        agent=["objective.estimator=mutual_information", "objective.propagation=members"],
+        sac=SACConfig(learning_starts=1_000, buffer_size=300_000),
     )
 
 
