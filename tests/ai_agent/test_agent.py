@@ -190,3 +190,21 @@ def test_imagined_observations_start_at_the_planned_state_and_follow_the_members
     np.testing.assert_allclose(paths[:, 0], np.broadcast_to(obs, paths[:, 0].shape), atol=1e-5)
     # Untrained members disagree about where the plan leads.
     assert np.ptp(paths[:, -1], axis=0).max() > 1e-3
+
+
+def test_bad_observations_actions_and_rewards_are_refused_before_anything_is_stored() -> None:
+    env = gym.make(ENV_ID)
+    agent = Agent(env.observation_space, env.action_space, small_config())
+    obs, _ = env.reset(seed=0)
+    good_action = agent.act(obs)
+    with pytest.raises(ValueError, match=r"observation must have shape \(2,\), got \(3,\)"):
+        agent.act(np.zeros(3))
+    with pytest.raises(ValueError, match=r"observation must be finite, got \[nan, 0\.0\]"):
+        agent.act(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match=r"reward must be finite, got nan"):
+        agent.observe(obs, good_action, float("nan"), obs)
+    with pytest.raises(ValueError, match=r"next_observation must be finite"):
+        agent.observe(obs, good_action, 0.0, np.array([0.0, np.inf]))
+    with pytest.raises(ValueError, match=r"action must have shape \(1,\), got \(2,\)"):
+        agent.observe(obs, np.zeros(2), 0.0, obs)
+    assert agent._current == {"obs": [], "act": [], "rew": []}  # nothing was recorded

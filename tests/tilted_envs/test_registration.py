@@ -108,6 +108,12 @@ def test_bad_actions_and_reset_options_get_clear_errors() -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"action must have shape \(3,\)"):
         env.step(np.zeros(2))
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match=r"action must be finite, got \[0\.0, (nan|inf), 0\.0\]"):
+            env.step(np.array([0.0, bad, 0.0]))
+    # Nothing was stepped: the env goes on as if the bad actions were never sent.
+    _, reward, *_ = env.step(np.zeros(3))
+    assert np.isfinite(reward)
     with pytest.raises(ValueError, match="unknown reset options"):
         env.reset(options={"ball": (0, 0)})
     with pytest.raises(ValueError, match="ball_position"):

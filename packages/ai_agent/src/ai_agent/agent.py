@@ -94,8 +94,18 @@ class Agent:
     def exploring_randomly(self) -> bool:
         return self.episodes_seen < self.config.random_episodes
 
+    def _checked(self, value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """``value`` as float32 of ``shape``, or a ValueError naming it; before anything is stored."""
+        array = np.asarray(value, dtype=np.float32)
+        if array.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"{name} must be finite, got {array.tolist()}")
+        return array
+
     def act(self, observation: np.ndarray, evaluation: bool = False) -> np.ndarray:
         """The action for ``observation`` in env units (float32, within the action space)."""
+        observation = self._checked(observation, "observation", (self.obs_size,))
         low, high = self.action_space.low, self.action_space.high
         if self.exploring_randomly and not evaluation:
             return self.rng.uniform(low, high).astype(np.float32)
@@ -126,7 +136,12 @@ class Agent:
         next_observation: np.ndarray,
         evaluation: bool = False,
     ) -> None:
-        """Record a transition; evaluation transitions are not stored."""
+        """Record a transition; evaluation transitions are not stored. Non-finite or wrong-shaped values are
+        refused with a ValueError before anything is recorded."""
+        observation = self._checked(observation, "observation", (self.obs_size,))
+        next_observation = self._checked(next_observation, "next_observation", (self.obs_size,))
+        action = self._checked(action, "action", (self.action_size,))
+        reward = float(self._checked(reward, "reward", ()))
         if not evaluation:
             if not self._current["obs"]:
                 self._current["obs"].append(np.asarray(observation, dtype=np.float32))

@@ -453,6 +453,9 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self._action_scale.shape:
             raise ValueError(f"action must have shape {self._action_scale.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            # MuJoCo would go unstable on it (a warning, MUJOCO_LOG.TXT in the working directory, NaN reward).
+            raise ValueError(f"action must be finite, got {a.tolist()}")
         data = self.data
         q = data.qpos[self._finger_qpos]
         # Clip to the action box, scale to velocities, and never command a velocity that would carry the
