@@ -166,6 +166,23 @@ def test_cli_rejects_bad_input(tmp_path: Path) -> None:
         [*base, "--env", "Pendulum-v1", "--set", "planner.x=1"], capture_output=True, text=True, cwd=ROOT
     )
     assert out.returncode == 2 and "unknown config key 'planner.x'" in out.stderr
+    for flag, value in (("--threads", "-1"), ("--eval-every", "0"), ("--max-episode-steps", "0"), ("--episodes", "x")):
+        out = subprocess.run([*base, "--env", "Pendulum-v1", flag, value], capture_output=True, text=True, cwd=ROOT)
+        assert out.returncode == 2, out.stderr
+        assert f"argument {flag}: must be a positive integer, got" in out.stderr.splitlines()[-1], out.stderr
+        assert "Traceback" not in out.stderr
+
+
+def test_agent_and_cli_share_the_default_preset() -> None:
+    import inspect
+
+    from ai_agent.cli import DEFAULT_PRESET, _parser
+
+    assert inspect.signature(Agent).parameters["config"].default == DEFAULT_PRESET == "fast"
+    args = _parser().parse_args(["train", "--env", "Pendulum-v1", "--out", "x"])
+    assert args.preset == DEFAULT_PRESET
+    box = gym.spaces.Box(-1.0, 1.0, (2,))
+    assert Agent(box, box).config == make_config("fast")
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")

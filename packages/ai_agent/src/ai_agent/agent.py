@@ -40,11 +40,12 @@ class Agent:
     Args:
         observation_space: a 1-D Box.
         action_space: a 1-D Box with finite bounds.
-        config: an :class:`AgentConfig` or the name of a preset (``"paper"``, ``"fast"``).
+        config: an :class:`AgentConfig` or the name of a preset (``"paper"``, ``"fast"``); default ``"fast"``,
+            the same as the command line's.
     """
 
     def __init__(
-        self, observation_space: spaces.Space, action_space: spaces.Space, config: AgentConfig | str = "paper"
+        self, observation_space: spaces.Space, action_space: spaces.Space, config: AgentConfig | str = "fast"
     ) -> None:
         obs_space = _check_box(observation_space, "observation_space")
         act_space = _check_box(action_space, "action_space")

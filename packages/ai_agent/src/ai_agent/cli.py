@@ -14,6 +14,18 @@ from ai_agent.config import PRESETS, make_config
 from ai_agent.loop import RunConfig, run
 
 AGENTS = ("ai", "non-intrinsic")
+DEFAULT_PRESET = "fast"
+"""The CLI's preset, the same as ``Agent``'s default."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -21,15 +33,15 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     train = sub.add_parser("train", help="train an agent on a Gymnasium env (resumes if --out has a checkpoint)")
     train.add_argument("--env", required=True, help="any registered id with Box spaces, e.g. Pendulum-v1")
-    train.add_argument("--episodes", type=int, default=15)
-    train.add_argument("--preset", default="fast", choices=sorted(PRESETS))
+    train.add_argument("--episodes", type=_positive_int, default=15)
+    train.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help="default: %(default)s")
     train.add_argument("--agent", default="ai", choices=AGENTS, help="non-intrinsic: information term off")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--out", type=Path, required=True)
-    train.add_argument("--eval-every", type=int, default=5)
+    train.add_argument("--eval-every", type=_positive_int, default=5)
     train.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
-    train.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
-    train.add_argument("--max-episode-steps", type=int, default=None)
+    train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: torch's choice)")
+    train.add_argument("--max-episode-steps", type=_positive_int, default=None)
     train.add_argument(
         "--import",
         dest="imports",
@@ -59,8 +71,6 @@ def main(argv: list[str] | None = None) -> int:
             gym.spec(args.env)
         except Exception as e:
             parser.error(f"--env {args.env!r} is not a registered Gymnasium id ({e})")
-    if args.episodes < 1:
-        parser.error(f"--episodes must be >= 1, got {args.episodes}")
     try:
         config = make_config(args.preset, args.overrides)
     except ValueError as e:
