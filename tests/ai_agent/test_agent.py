@@ -225,3 +225,19 @@ def test_bad_observations_actions_and_rewards_are_refused_before_anything_is_sto
     with pytest.raises(ValueError, match=r"action must have shape \(1,\), got \(2,\)"):
         agent.observe(obs, np.zeros(2), 0.0, obs)
     assert agent._current == {"obs": [], "act": [], "rew": []}  # nothing was recorded
+
+
+def test_resuming_with_other_settings_is_refused_and_names_them(tmp_path: Path) -> None:
+    run(RunConfig(ENV_ID, episodes=2, out=tmp_path, eval_every=2), small_config())
+    other = small_config(intrinsic=True, seed=7)
+    with pytest.raises(
+        ValueError,
+        match=r"holds a run with other settings \(agent\.objective\.intrinsic: False there, "
+        r"True now, agent\.seed: 0 there, 7 now\)",
+    ):
+        run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2), other)
+    with pytest.raises(ValueError, match=r"run\.seed: 0 there, 1 now"):
+        run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2, seed=1), small_config())
+    # The same settings extend the run.
+    rows = run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2), small_config())
+    assert len(rows) == 3

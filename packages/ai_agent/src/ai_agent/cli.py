@@ -94,9 +94,8 @@ def main(argv: list[str] | None = None) -> int:
 
     bar = tqdm(total=args.episodes, unit="ep", dynamic_ncols=True, desc=f"{args.agent} {args.env}")
     existing = out / "metrics.csv"
-    if existing.exists():
-        done = max(0, sum(1 for _ in existing.open()) - 1)
-        bar.update(min(done, args.episodes))
+    done = max(0, sum(1 for _ in existing.open()) - 1) if existing.exists() else 0
+    bar.update(min(done, args.episodes))
 
     def progress(row: dict[str, float]) -> None:
         bar.set_postfix(
@@ -115,8 +114,14 @@ def main(argv: list[str] | None = None) -> int:
         eval_every=args.eval_every,
         max_episode_steps=args.max_episode_steps,
     )
-    rows = run(run_config, config, progress)
+    try:
+        rows = run(run_config, config, progress)
+    except ValueError as e:
+        bar.close()
+        parser.error(str(e))
     bar.close()
+    if done >= args.episodes:
+        print(f"{out} is complete: it holds {done} episodes (asked for {args.episodes}); nothing to train")
     last = rows[-1]
     print(f"done: {len(rows)} episodes, last return {last['return']:.2f}; metrics in {out / 'metrics.csv'}")
     return 0

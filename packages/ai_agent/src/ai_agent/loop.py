@@ -131,6 +131,8 @@ def run(
         raise ValueError(f"eval_every must be >= 1, got {config.eval_every}")
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
+    if (out / CHECKPOINT).exists():
+        check_same_run(out, config, agent_config)
     kwargs = dict(config.env_kwargs)
     if config.max_episode_steps is not None:
         kwargs["max_episode_steps"] = config.max_episode_steps
@@ -188,6 +190,40 @@ def run(
         writer.close()
     env.close()
     return rows
+
+
+def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> None:
+    """Refuse to resume ``out`` with other settings than it was started with; the error names them.
+
+    Everything but ``episodes`` (a run may be extended) and ``out`` must match: the env, its kwargs and
+    episode limit, the seed, the evaluation interval, and every field of the agent's config.
+    """
+    recorded_path = out / "config.json"
+    if not recorded_path.exists():
+        return
+    recorded = json.loads(recorded_path.read_text())
+    mine = {"run": _jsonable(config), "agent": agent_config.to_dict()}
+    mine = json.loads(json.dumps(mine))  # tuples as the lists they were written as
+    theirs, ours = _flat(recorded), _flat(mine)
+    ignored = {"run.episodes", "run.out"}
+    differ = sorted(k for k in (set(theirs) | set(ours)) - ignored if theirs.get(k) != ours.get(k))
+    if differ:
+        shown = ", ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} now" for k in differ[:6])
+        more = f" and {len(differ) - 6} more" if len(differ) > 6 else ""
+        raise ValueError(
+            f"{out} holds a run with other settings ({shown}{more}); resume it with the same settings "
+            "or choose another --out"
+        )
+
+
+def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def write_metrics(path: Path, rows: list[dict[str, Any]], fields: list[str] = METRIC_FIELDS) -> None:
