@@ -173,6 +173,21 @@ def test_cli_rejects_bad_input(tmp_path: Path) -> None:
         assert "Traceback" not in out.stderr
 
 
+def test_cli_errors_for_bad_envs_and_settings_are_one_line_and_leave_no_folder(tmp_path: Path) -> None:
+    cases = [
+        (["--env", "CartPole-v1"], "action_space must be a gymnasium.spaces.Box, got Discrete"),
+        (["--env", "Pendulum-v1", "--set", "planner.horizon=0"], "planner needs horizon >= 1"),
+        (["--env", "Pendulum-v1", "--set", "model.members=1"], "at least 2 members, got model.members=1"),
+        (["--env", "TiltedPushing-v0"], "register with --import tilted_envs"),
+    ]
+    for k, (extra, message) in enumerate(cases):
+        out = tmp_path / f"run{k}"
+        cmd = [sys.executable, "-m", "ai_agent", "train", "--out", str(out), "--episodes", "1", *extra]
+        result = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
+        assert result.returncode == 2 and message in result.stderr.splitlines()[-1], result.stderr[-2000:]
+        assert "Traceback" not in result.stderr and not out.exists()
+
+
 def test_agent_and_cli_share_the_default_preset() -> None:
     import inspect
 

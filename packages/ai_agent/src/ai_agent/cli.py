@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -70,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             gym.spec(args.env)
         except Exception as e:
-            parser.error(f"--env {args.env!r} is not a registered Gymnasium id ({e})")
+            hint = " (the tilted tasks register with --import tilted_envs)" if args.env.startswith("Tilted") else ""
+            parser.error(f"--env {args.env!r} is not a registered Gymnasium id{hint} ({e})")
     try:
         config = make_config(args.preset, args.overrides)
     except ValueError as e:
@@ -81,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.device == "cuda" and not torch.cuda.is_available():
         parser.error("--device cuda was asked for but no CUDA device is available")
     out: Path = args.out
+    fresh = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -116,8 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         rows = run(run_config, config, progress)
-    except ValueError as e:
+    except (ValueError, TypeError) as e:  # bad spaces or settings, found when the env and agent are built
         bar.close()
+        if fresh and out.is_dir() and not (out / "checkpoint.pt").exists():
+            shutil.rmtree(out)  # leave no half-made run folder behind
         parser.error(str(e))
     bar.close()
     if done >= args.episodes:
