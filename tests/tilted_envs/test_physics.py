@@ -1,4 +1,4 @@
-"""Physics validated against what the original (PyBullet) does, as measured in spec §9."""
+"""Physics validated against what the original (PyBullet) does, as docs/environment.md records it."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ G_SLOPE = (5.0 / 7.0) * 9.81 * math.sin(0.2)  # rolling-sphere acceleration on t
 
 
 def original_deceleration(v: np.ndarray) -> np.ndarray:
-    """The original's free-roll acceleration at speed v (spec §9)."""
+    """The original's free-roll acceleration at speed v (docs/environment.md)."""
     return G_SLOPE - 0.04 * v - 0.60 * v**2
 
 

@@ -62,7 +62,7 @@ def test_maze_layout_is_the_original() -> None:
     assert len(maze.holes) == 5
     hole1 = maze.holes[0]
     assert (hole1.x0, hole1.x1, hole1.y0, hole1.y1) == pytest.approx((-0.0575, 0.0575, 0.0795, 0.1325))
-    # The original's surface boxes (spec §3.1): six of them.
+    # The original's surface boxes (docs/environment.md): six of them.
     got = sorted((round(r.x0, 4), round(r.x1, 4), round(r.y0, 4), round(r.y1, 4)) for r in maze.surface)
     want = sorted(
         [

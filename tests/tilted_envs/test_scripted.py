@@ -1,4 +1,4 @@
-"""A model-free scripted controller solves the tasks at 4 Hz (spec §9): floors for the measured rates.
+"""A model-free scripted controller solves the tasks at 4 Hz (docs/environment.md): floors for the measured rates.
 
 Measured with `python benchmarks/scripted_success.py` (100 seeded resets each): 100 % with rotation on
 TiltedPushing-v0, 100 % for the waypoint version on the Maze, 46 % for the straight push without rotation,

@@ -1,6 +1,6 @@
 """Typed configuration of the agent, its named presets and ``--set key=value`` overrides.
 
-Every field has a default that works; ``paper`` is the original's hyperparameters (spec AGENT.md §8.1),
+Every field has a default that works; ``paper`` is the original's hyperparameters (docs/agent.md),
 ``fast`` a cheaper preset measured against it (``benchmarks/planner_speed.py``).
 """
 
@@ -27,7 +27,7 @@ __all__ = [
 
 @dataclass
 class ModelConfig:
-    """The dynamics and reward ensembles (spec §1)."""
+    """The dynamics and reward ensembles."""
 
     members: int = 5
     """Ensemble size E."""
@@ -47,7 +47,7 @@ class ModelConfig:
 
 @dataclass
 class TrainingConfig:
-    """Model fitting after every episode (spec §2)."""
+    """Model fitting after every episode."""
 
     learning_rate: float = 1e-3
     batch_episodes: int = 32
@@ -65,7 +65,7 @@ class TrainingConfig:
 
 @dataclass
 class PlannerConfig:
-    """Cross-entropy method over action sequences in the [-1, 1]-scaled action space (spec §3)."""
+    """Cross-entropy method over action sequences in the [-1, 1]-scaled action space."""
 
     horizon: int = 20
     candidates: int = 500
@@ -91,7 +91,7 @@ class PlannerConfig:
 
 @dataclass
 class ObjectiveConfig:
-    """Expected free energy: -(information gain + reward_weight * expected return) (spec §4)."""
+    """Expected free energy: -(information gain + reward_weight * expected return)."""
 
     intrinsic: bool = True
     """False gives the non-intrinsic agent: the extrinsic term only, everything else identical."""
@@ -116,7 +116,7 @@ class ObjectiveConfig:
     adaptive_scale: float = 0.0
     adaptive_gain: float = 1e-3
     posterior: bool = True
-    """Add the within-episode posterior log-weights of the members (spec §4.3)."""
+    """Add the within-episode posterior log-weights of the members."""
     include_rewards: bool = True
     """Score the predicted rewards as well as the states in the information gain."""
 

@@ -1,4 +1,4 @@
-"""Model fitting: a replay buffer of whole episodes and the multi-step Gaussian NLL (spec AGENT.md §2).
+"""Model fitting: a replay buffer of whole episodes and the multi-step Gaussian NLL (docs/agent.md).
 
 The loss rolls each training window out for L levels: level k predicts o_k..o_W from level k-1's
 states, which are the model's own reparametrized samples, *detached* and clipped (no backpropagation

@@ -45,7 +45,7 @@ class Rect:
         return (0.5 * (self.x1 - self.x0), 0.5 * (self.y1 - self.y0))
 
 
-# The five holes of the original Maze (spec ENVIRONMENT.md §3.1), in coordinates normalized to the
+# The five holes of the original Maze (docs/environment.md), in coordinates normalized to the
 # accessible half-extents (0.23, 0.265): (x0, x1, y0, y1).
 MAZE_HOLES_NORMALIZED: tuple[tuple[float, float, float, float], ...] = (
     (-0.25, 0.25, 0.3, 0.5),  # 1: central, just below the target

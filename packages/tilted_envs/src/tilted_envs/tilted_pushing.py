@@ -137,7 +137,7 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
       a(v) = (5/7) g sin(0.2) - 0.04 v - 0.60 v^2.
     - Contacts have no torsional (spinning) friction: with the original's Bullet coefficients taken as
       MuJoCo torsional values, a flat finger face would carry the ball sideways, which the original's does
-      not (spec §9).
+      not (docs/environment.md).
     - The observation is float32 (the original returned float64 under a float32 space); its declared bounds
       are the physical ranges, not [-1, 1].
     - Seeding follows Gymnasium (`reset(seed=...)`, all randomness from `self.np_random`); the original used

@@ -1,4 +1,4 @@
-"""The probabilistic dynamics-and-reward ensemble, in normalized coordinates (spec AGENT.md §1).
+"""The probabilistic dynamics-and-reward ensemble, in normalized coordinates (docs/agent.md).
 
 ``EnsembleDynamics`` holds a transition ensemble f_e(s, a) -> next-state delta and a reward ensemble
 g_e(s', a) -> reward, both Gaussian with a fixed (or learned) std, plus the running normalizers of
@@ -141,7 +141,7 @@ class EnsembleDynamics(nn.Module):
 
         ``state``: ``[S]`` normalized start state; ``actions``: ``[N, H, A]`` normalized actions.
         The next state is a reparametrized sample clipped to the observed bounds; the reward is scored on
-        that sampled next state (spec §4.1).
+        that sampled next state.
         """
         n, horizon, _ = actions.shape
         members = self.members

@@ -1,6 +1,6 @@
 """Ensemble layers with the member axis first: ``[E, batch, features]``, one batched matmul per layer.
 
-As in the original (spec AGENT.md §1.1-1.2) and mbrl-lib: every member has its own weights, drawn
+As in the original (docs/agent.md) and mbrl-lib: every member has its own weights, drawn
 independently with PyTorch's ``nn.Linear`` default initialization; there is no Python loop over members.
 """
 

@@ -1,4 +1,4 @@
-"""The expected free energy that the planner minimizes (spec AGENT.md §4.7).
+"""The expected free energy that the planner minimizes (docs/agent.md).
 
 For a candidate action sequence a: ``G(a) = -(IG(a) + w * R(a))``, with R the expected return of the
 imagined rollouts (de-normalized reward means averaged over members, summed over the horizon, no
@@ -39,7 +39,7 @@ def trajectory_log_likelihoods(
 ) -> Tensor:
     """``log_lik[j, i, n]``: log-likelihood of member i's imagined trajectory for candidate n under member j.
 
-    Every member scores every member's transitions (the E x E matrix of spec §4.2), teacher-forced on
+    Every member scores every member's transitions (the E x E matrix of docs/agent.md), teacher-forced on
     member i's sampled states; per-step, per-dimension log-densities are floored at ``clamp`` (None: no
     floor) and summed over dimensions and the horizon. The rows (i, n, t) are processed in chunks so
     that each chunk's activations for all members stay in cache: on a CPU this is ~2.5x faster than one
@@ -127,7 +127,7 @@ class ExpectedFreeEnergy:
         self.posterior_log_weights.zero_()
 
     def update_reward_weight(self, episode_rewards: list[float]) -> None:
-        """The adaptive extrinsic weight (spec §4.7), updated once per training episode."""
+        """The adaptive extrinsic weight, updated once per training episode."""
         c = self.config
         if c.adaptive_weight == "max" and episode_rewards:
             self._reward_max = max(self._reward_max, max(episode_rewards))
@@ -139,7 +139,7 @@ class ExpectedFreeEnergy:
 
     @torch.no_grad()
     def observe(self, state: Tensor, action: Tensor, reward: Tensor, next_state: Tensor) -> None:
-        """Accumulate the real transition's (unclamped) log-likelihood under each member (spec §4.3)."""
+        """Accumulate the real transition's (unclamped) log-likelihood under each member."""
         s, a, s2, r = (x.view(1, 1, -1) for x in (state, action, next_state, reward))
         mean, std = self.dynamics.predict(s, a)
         log_lik = gaussian_log_prob(s2, mean, std).sum(dim=(-1, -2))

@@ -1,4 +1,4 @@
-"""Information gain about the model parameters from a trajectory, by nested Monte Carlo (spec AGENT.md §4).
+"""Information gain about the model parameters from a trajectory, by nested Monte Carlo (docs/agent.md).
 
 Every estimator takes the matrix of trajectory log-likelihoods ``log_lik[j, i, n] = log p(tau_i | theta_j)``
 for candidate ``n``: trajectory ``tau_i`` was sampled from member ``i`` and is scored by member ``j``.
@@ -53,7 +53,7 @@ def lautum_information(log_lik: Tensor) -> Tensor:
     """L(tau; theta) ~= (1/E^2) sum_{i, j} [log (1/E) sum_k p(tau_i | theta_k) - log p(tau_i | theta_j)].
 
     The Lautum information swaps the arguments of the KL divergence in the mutual information; it is
-    driven by all pairwise disagreements rather than the closest member (spec §4.5).
+    driven by all pairwise disagreements rather than the closest member.
     """
     members = _check(log_lik)
     marginal = torch.logsumexp(log_lik, dim=0) - math.log(members)  # [E(i), ...]

@@ -1,4 +1,4 @@
-"""Cross-entropy method over action sequences in the [-1, 1]-scaled action space (spec AGENT.md §3).
+"""Cross-entropy method over action sequences in the [-1, 1]-scaled action space (docs/agent.md).
 
 The ``paper`` settings reproduce the original: a fresh N(0, 1) start every step, 12 iterations of
 500 clamped Gaussian samples, the 20 best refit with the biased std, no smoothing, the final elite
