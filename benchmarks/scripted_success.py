@@ -1,4 +1,4 @@
-"""Success rates of the scripted, model-free controllers over 100 seeded resets (compared with the original's in docs/environment.md).
+"""Success rates of the scripted, model-free controllers over 100 seeded resets (the original's: docs/environment.md).
 
     python benchmarks/scripted_success.py [--episodes 100]
 
