@@ -256,3 +256,19 @@ def test_resuming_with_other_settings_is_refused_and_names_them(tmp_path: Path) 
     # The same settings extend the run.
     rows = run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2), small_config())
     assert len(rows) == 3
+
+
+@pytest.mark.parametrize(
+    ("env_id", "limit"),
+    [("InvertedPendulum-v5", None), ("Pendulum-v1", 20)],  # terminates early / episodes shorter than the window
+)
+def test_episodes_shorter_than_the_training_window_train(tmp_path: Path, env_id: str, limit: int | None) -> None:
+    config = small_config(intrinsic=True)
+    config.training.window = 30  # type: ignore[attr-defined]
+    rows = run(RunConfig(env_id, episodes=3, out=tmp_path, eval_every=2, max_episode_steps=limit), config)
+    assert len(rows) == 3 and all(r["gradient_steps"] > 0 for r in rows)
+    assert all(math.isfinite(r["model_loss"]) for r in rows)
+    if limit is not None:
+        assert all(r["env_steps"] == limit * (i + 1) for i, r in enumerate(rows))
+    else:
+        assert rows[0]["env_steps"] < 30  # a random policy drops the pole within a few steps

@@ -107,3 +107,43 @@ def test_multi_step_loss_with_one_level_is_the_one_step_nll() -> None:
     pred_r = gaussian_log_prob(rew.reshape(1, -1), p_mean[..., 0], p_std[..., 0])
     per_window = (0.5 * states + 0.5 * real_r + 0.5 * pred_r).view(3, 4, 8).sum(-1)
     torch.testing.assert_close(loss, -per_window.mean())
+
+
+def test_padded_steps_do_not_count_in_the_loss() -> None:
+    """A window shorter than training.window is padded; whatever the padding holds, the loss is the same."""
+    from ai_agent.training import Episode, ReplayBuffer
+
+    torch.manual_seed(0)
+    d = EnsembleDynamics(3, 2, ModelConfig(members=3, fixed_std=0.1))
+    buffer = ReplayBuffer()
+    rng = np.random.default_rng(0)
+    buffer.add(
+        Episode(
+            rng.normal(size=(6, 3)).astype(np.float32),
+            rng.normal(size=(5, 2)).astype(np.float32),
+            rng.normal(size=5).astype(np.float32),
+        )
+    )
+    buffer.add(
+        Episode(
+            rng.normal(size=(9, 3)).astype(np.float32),
+            rng.normal(size=(8, 2)).astype(np.float32),
+            rng.normal(size=8).astype(np.float32),
+        )
+    )
+    obs, act, rew, mask = buffer.sample_windows(2, 8, np.random.default_rng(1))
+    assert obs.shape == (2, 9, 3) and mask is not None and sorted(mask.sum(axis=1).tolist()) == [5.0, 8.0]
+
+    def loss(o: np.ndarray, a: np.ndarray, r: np.ndarray) -> float:
+        t = lambda x: torch.as_tensor(x).unsqueeze(0)  # noqa: E731
+        value = multi_step_loss(d, t(o), t(a), t(r), 3, torch.Generator().manual_seed(2), t(mask))
+        return float(value.detach())
+
+    garbage_o, garbage_a, garbage_r = obs.copy(), act.copy(), rew.copy()
+    short = int(np.argmin(mask.sum(axis=1)))
+    garbage_o[short, 6:] = 100.0
+    garbage_a[short, 5:] = -3.0
+    garbage_r[short, 5:] = 7.0
+    assert loss(obs, act, rew) == loss(garbage_o, garbage_a, garbage_r)
+    # Full windows give no mask (the original's loss, unchanged).
+    assert buffer.sample_windows(2, 5, np.random.default_rng(1))[3] is None

@@ -51,24 +51,42 @@ class ReplayBuffer:
     def add(self, episode: Episode) -> None:
         self.episodes.append(episode)
 
-    def sample_windows(self, batch: int, window: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    def sample_windows(
+        self, batch: int, window: int, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
         """``batch`` windows of ``window`` steps from distinct episodes (without replacement).
 
-        Returns observations ``[B, W + 1, S]``, actions ``[B, W, A]``, rewards ``[B, W]``. Episodes shorter
-        than the window are skipped; a window starts at a uniformly drawn step.
+        Returns observations ``[B, W + 1, S]``, actions ``[B, W, A]``, rewards ``[B, W]`` and a mask ``[B, W]``
+        of the real steps (None when every window is full). A window starts at a uniformly drawn step; an
+        episode shorter than the window (one that terminated early, or an env with short episodes) is
+        taken whole and padded by repeating its last observation with zero actions and rewards, which the
+        mask leaves out of the loss. Windows never cross an episode's end, so nothing is learned across a
+        terminal state.
         """
-        eligible = [e for e in self.episodes if len(e.actions) >= window]
-        if not eligible:
-            raise ValueError(f"no stored episode has at least training.window={window} steps")
-        chosen = rng.choice(len(eligible), size=min(batch, len(eligible)), replace=False)
-        obs, act, rew = [], [], []
+        if not self.episodes:
+            raise ValueError("the replay buffer is empty")
+        chosen = rng.choice(len(self.episodes), size=min(batch, len(self.episodes)), replace=False)
+        obs, act, rew, mask = [], [], [], []
         for k in chosen:
-            e = eligible[k]
-            start = int(rng.integers(0, len(e.actions) - window + 1))
-            obs.append(e.observations[start : start + window + 1])
-            act.append(e.actions[start : start + window])
-            rew.append(e.rewards[start : start + window])
-        return np.stack(obs), np.stack(act), np.stack(rew)
+            e = self.episodes[k]
+            steps = len(e.actions)
+            start = int(rng.integers(0, max(1, steps - window + 1)))
+            o, a, r = (
+                e.observations[start : start + window + 1],
+                e.actions[start : start + window],
+                e.rewards[start : start + window],
+            )
+            real = len(a)
+            if real < window:
+                o = np.concatenate([o, np.repeat(o[-1:], window - real, axis=0)])
+                a = np.concatenate([a, np.zeros((window - real, a.shape[1]), dtype=a.dtype)])
+                r = np.concatenate([r, np.zeros(window - real, dtype=r.dtype)])
+            obs.append(o)
+            act.append(a)
+            rew.append(r)
+            mask.append(np.arange(window) < real)
+        valid = np.stack(mask)
+        return np.stack(obs), np.stack(act), np.stack(rew), None if valid.all() else valid.astype(np.float32)
 
     def state_dict(self) -> dict[str, object]:
         return {"episodes": [(e.observations, e.actions, e.rewards) for e in self.episodes]}
@@ -84,9 +102,12 @@ def multi_step_loss(
     rewards: Tensor,
     levels: int,
     generator: torch.Generator | None = None,
+    mask: Tensor | None = None,
 ) -> Tensor:
     """The multi-step NLL of normalized windows: obs ``[E or 1, B, W + 1, S]``, actions ``[E or 1, B, W, A]``,
-    rewards ``[E or 1, B, W]``. Returns a scalar (mean over members and batch)."""
+    rewards ``[E or 1, B, W]``, and optionally ``mask`` ``[E or 1, B, W]`` (1 for real steps, 0 for padding:
+    a term counts only if the action it predicts from is real). Returns a scalar (mean over members and
+    batch)."""
     members = dynamics.members
     obs = obs.expand(members, -1, -1, -1)
     actions = actions.expand(members, -1, -1, -1)
@@ -97,7 +118,10 @@ def multi_step_loss(
     total = torch.zeros(e, b, device=obs.device)
     # Reward on the real next states.
     r_mean, r_std = dynamics.predict_reward(obs[:, :, 1:].reshape(e, -1, s), actions.reshape(e, b * w, -1))
-    total = total + 0.5 * gaussian_log_prob(rewards.reshape(e, -1), r_mean[..., 0], r_std[..., 0]).view(e, b, w).sum(-1)
+    if mask is not None:
+        mask = mask.expand(members, -1, -1)
+    reward_terms = gaussian_log_prob(rewards.reshape(e, -1), r_mean[..., 0], r_std[..., 0]).view(e, b, w)
+    total = total + 0.5 * (reward_terms if mask is None else reward_terms * mask).sum(-1)
     inputs = obs[:, :, :-1]  # level 0: the real o_0 .. o_{W-1}
     for k in range(1, levels + 1):
         acts = actions[:, :, k - 1 :]  # a_{k-1} .. a_{W-1}
@@ -105,12 +129,15 @@ def multi_step_loss(
         mean, std = dynamics.predict(inputs.reshape(e, b * n, s), acts.reshape(e, b * n, -1))
         target = obs[:, :, k:].reshape(e, b * n, s)
         state_weight = 0.5 if k == 1 else 0.5 / (levels - 1)
-        total = total + state_weight * gaussian_log_prob(target, mean, std).sum(-1).view(e, b, n).sum(-1)
+        valid = None if mask is None else mask[:, :, k - 1 :]
+        state_terms = gaussian_log_prob(target, mean, std).sum(-1).view(e, b, n)
+        total = total + state_weight * (state_terms if valid is None else state_terms * valid).sum(-1)
         sample = mean + std * torch.randn(mean.shape, generator=generator, device=mean.device)
         predicted = dynamics.clip_state(sample.detach())
         r_mean, r_std = dynamics.predict_reward(predicted, acts.reshape(e, b * n, -1))
         r_log_p = gaussian_log_prob(rewards[:, :, k - 1 :].reshape(e, -1), r_mean[..., 0], r_std[..., 0])
-        total = total + (0.5 / levels) * r_log_p.view(e, b, n).sum(-1)
+        r_terms = r_log_p.view(e, b, n)
+        total = total + (0.5 / levels) * (r_terms if valid is None else r_terms * valid).sum(-1)
         inputs = predicted.view(e, b, n, s)[:, :, :-1]
     return -total.mean()
 
@@ -136,16 +163,19 @@ class ModelTrainer:
         device = d.obs_mean.device
         losses = []
         for _ in range(steps):
-            obs, act, rew = buffer.sample_windows(c.batch_episodes, c.window, rng)
+            obs, act, rew, mask = buffer.sample_windows(c.batch_episodes, c.window, rng)
             obs_t = d.normalize_obs(torch.as_tensor(obs, dtype=torch.float32, device=device))
             act_t = d.normalize_action(torch.as_tensor(act, dtype=torch.float32, device=device))
             rew_t = d.normalize_reward(torch.as_tensor(rew, dtype=torch.float32, device=device).unsqueeze(-1))[..., 0]
+            mask_t = None if mask is None else torch.as_tensor(mask, device=device)
             if c.bootstrap:
                 index = torch.as_tensor(rng.integers(0, obs.shape[0], size=(d.members, obs.shape[0])), device=device)
                 obs_t, act_t, rew_t = obs_t[index], act_t[index], rew_t[index]
+                mask_t = None if mask_t is None else mask_t[index]
             else:
                 obs_t, act_t, rew_t = obs_t.unsqueeze(0), act_t.unsqueeze(0), rew_t.unsqueeze(0)
-            loss = multi_step_loss(d, obs_t, act_t, rew_t, c.multi_step, generator)
+                mask_t = None if mask_t is None else mask_t.unsqueeze(0)
+            loss = multi_step_loss(d, obs_t, act_t, rew_t, c.multi_step, generator, mask_t)
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
