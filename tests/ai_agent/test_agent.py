@@ -272,3 +272,24 @@ def test_episodes_shorter_than_the_training_window_train(tmp_path: Path, env_id:
         assert all(r["env_steps"] == limit * (i + 1) for i, r in enumerate(rows))
     else:
         assert rows[0]["env_steps"] < 30  # a random policy drops the pole within a few steps
+
+
+def test_agent_load_reads_the_loop_checkpoint_and_the_cli_evaluates_it(tmp_path: Path) -> None:
+    run(RunConfig(ENV_ID, episodes=2, out=tmp_path, eval_every=5), small_config())
+    agent = Agent.load(tmp_path / "checkpoint.pt")  # the loop's format, spaces included
+    assert agent.episodes_seen == 2 and agent.observation_space.shape == (2,)
+    with pytest.raises(ValueError, match="not an agent checkpoint"):
+        torch.save({"rows": []}, tmp_path / "other.pt")
+        Agent.load(tmp_path / "other.pt")
+
+    out = tmp_path / "pendulum"
+    small = [f"--set={item}" for item in SMALL]
+    train = [sys.executable, "-m", "ai_agent", "train", "--env", "Pendulum-v1", "--episodes", "1", "--out", str(out)]
+    result = subprocess.run([*train, "--max-episode-steps", "15", *small], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 0, result.stderr[-2000:]
+    evaluate = [sys.executable, "-m", "ai_agent", "eval", "--checkpoint", str(out), "--episodes", "2"]
+    result = subprocess.run(evaluate, capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "Pendulum-v1" in result.stdout and "over 2 episodes (seeds 3000000..3000001)" in result.stdout
+    result = subprocess.run([*evaluate[:5], str(tmp_path / "nothing")], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 2 and "does not exist" in result.stderr

@@ -314,8 +314,23 @@ class Agent:
         tmp.replace(path)
 
     @classmethod
-    def load(cls, path: str | Path, device: str | None = None) -> Agent:
+    def load(cls, path: str | Path, device: str | None = None, env: Any = None) -> Agent:
+        """An agent from ``save``'s file (the bench's ``checkpoint/agent.pt``) or from the loop's and the CLI's
+        ``checkpoint.pt``. A loop checkpoint written before it recorded the spaces needs ``env`` (an env of
+        the task, or its id) for them."""
         state = torch.load(Path(path), map_location=device or "cpu", weights_only=False)
+        if "agent" in state and "config" not in state:  # the loop's checkpoint: the agent beside its rows
+            state = state["agent"]
+        if "config" not in state:
+            raise ValueError(f"{path} is not an agent checkpoint (no agent config in it)")
+        if "observation_space" not in state:
+            if env is None:
+                raise ValueError(f"{path} does not record the env's spaces: pass env=<the env or its id>")
+            if isinstance(env, str):
+                import gymnasium as gym
+
+                env = gym.make(env)
+            state = {**state, "observation_space": env.observation_space, "action_space": env.action_space}
         config = AgentConfig.from_dict(state["config"])
         if device is not None:
             config.device = device

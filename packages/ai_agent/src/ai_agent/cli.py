@@ -58,12 +58,105 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a config value, e.g. --set planner.iterations=6 (repeatable)",
     )
+    evaluate = sub.add_parser("eval", help="evaluate a trained agent over seeded episodes (information term off)")
+    evaluate.add_argument(
+        "--checkpoint",
+        type=Path,
+        required=True,
+        help="a run folder of `train` or of the bench, or a checkpoint file (checkpoint.pt, agent.pt)",
+    )
+    evaluate.add_argument("--env", help="the env id (default: the one recorded in the run's config.json)")
+    evaluate.add_argument("--episodes", type=_positive_int, default=10)
+    evaluate.add_argument("--seed", type=int, default=3_000_000, help="episode k resets with seed + k")
+    evaluate.add_argument("--record", type=Path, help="write the first episode as a GIF")
+    evaluate.add_argument("--human", action="store_true", help="watch in the env's viewer (needs a display)")
+    evaluate.add_argument("--import", dest="imports", action="append", default=[], help="a module to import first")
     return parser
+
+
+def _find_checkpoint(path: Path) -> tuple[Path, str | None]:
+    """The checkpoint file in ``path`` and the env id its run recorded (None if none is recorded)."""
+    import json
+
+    folder = path if path.is_dir() else path.parent
+    if path.is_dir():
+        candidates = [path / "checkpoint.pt", path / "checkpoint" / "agent.pt", path / "checkpoint.old" / "agent.pt"]
+        found = next((c for c in candidates if c.exists()), None)
+        if found is None:
+            raise ValueError(f"{path} holds no checkpoint (checkpoint.pt or checkpoint/agent.pt)")
+        path = found
+    elif not path.exists():
+        raise ValueError(f"--checkpoint {path} does not exist")
+    env_id = None
+    for config in (folder / "config.json", folder.parent / "config.json"):
+        if config.exists():
+            data = json.loads(config.read_text())
+            env_id = data.get("task") or data.get("run", {}).get("env_id")
+            break
+    return path, env_id
+
+
+def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ai_agent.agent import Agent
+    from ai_agent.loop import run_episode
+
+    try:
+        checkpoint, recorded = _find_checkpoint(args.checkpoint)
+    except ValueError as e:
+        parser.error(str(e))
+    env_id = args.env or recorded
+    if env_id is None:
+        parser.error(f"no env recorded beside {checkpoint}: pass --env")
+    _import_for(env_id, args.imports)
+    if env_id not in gym.registry and ":" not in env_id:
+        hint = " (the tilted tasks register with --import tilted_envs)" if env_id.startswith("Tilted") else ""
+        parser.error(f"env {env_id!r} is not a registered Gymnasium id{hint}")
+    if args.human and not os.environ.get("DISPLAY"):
+        parser.error("--human needs a display (DISPLAY is not set); use --record out.gif instead")
+    frames: list[np.ndarray] = []
+    try:
+        agent = Agent.load(checkpoint, env=env_id)
+        if args.record is not None:
+            from PIL import Image
+    except ImportError:
+        parser.error("--record needs pillow: pip install pillow")
+    except (ValueError, TypeError, gym.error.Error) as e:
+        parser.error(str(e))
+    returns, successes = [], []
+    for k in range(args.episodes):
+        mode = "human" if args.human else "rgb_array" if args.record is not None and k == 0 else None
+        env = gym.make(env_id, render_mode=mode) if mode else gym.make(env_id)
+        on_step = (lambda info, env=env: frames.append(env.render())) if mode == "rgb_array" else None
+        ret, success, _, _ = run_episode(env, agent, args.seed + k, evaluation=True, on_step=on_step)
+        env.close()
+        returns.append(ret)
+        successes.append(success)
+    if args.record is not None and frames:
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(args.record, save_all=True, append_images=images[1:], duration=250, loop=0)
+    std = float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0
+    last_seed = args.seed + len(returns) - 1
+    print(
+        f"{env_id}, {checkpoint} ({agent.episodes_seen} episodes trained): return {np.mean(returns):.3f} ± {std:.3f}, "
+        f"success {np.mean(successes):.2f} over {len(returns)} episodes (seeds {args.seed}..{last_seed})"
+    )
+    return 0
+
+
+def _import_for(env_id: str, imports: list[str]) -> None:
+    for module in imports:
+        __import__(module)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.command == "eval":
+        return _evaluate(parser, args)
     for module in args.imports:
         __import__(module)
     if args.env not in gym.registry:

@@ -175,7 +175,11 @@ def run(
         if writer is not None:
             writer.flush()
         state = {
-            "agent": agent.state_dict(),
+            "agent": {
+                "observation_space": env.observation_space,
+                "action_space": env.action_space,
+                **agent.state_dict(),
+            },
             "rows": rows,
             "episode": episode,
             "env_steps": env_steps,
