@@ -27,6 +27,7 @@ from ai_agent.agent import Agent
 from ai_agent.config import AgentConfig
 
 __all__ = [
+    "DIAGNOSTIC_FIELDS",
     "METRIC_FIELDS",
     "RunConfig",
     "log_scalars",
@@ -37,6 +38,15 @@ __all__ = [
     "write_metrics",
 ]
 
+DIAGNOSTIC_FIELDS = [
+    "information_gain_first",
+    "information_gain_mean",
+    "information_gain_max",
+    "extrinsic_mean",
+    "saturated_fraction",
+    "value_spread",
+]
+"""What the agent's executed plans looked like over a training episode (``Agent.end_episode``'s statistics)."""
 METRIC_FIELDS = [
     "episode",
     "env_steps",
@@ -51,12 +61,7 @@ METRIC_FIELDS = [
     "model_loss",
     "gradient_steps",
     "reward_weight",
-    "information_gain_first",
-    "information_gain_mean",
-    "information_gain_max",
-    "extrinsic_mean",
-    "saturated_fraction",
-    "value_spread",
+    *DIAGNOSTIC_FIELDS,
     "model_rmse_one_step",
     "model_rmse_horizon",
 ]

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ai_agent.loop import log_scalars, read_metrics, tensorboard_writer, write_metrics
+from ai_agent.loop import DIAGNOSTIC_FIELDS, log_scalars, read_metrics, tensorboard_writer, write_metrics
 
 __all__ = ["METRIC_FIELDS", "Job", "read_metrics", "run_job"]
 
@@ -47,12 +47,7 @@ METRIC_FIELDS = [
     "planning_hz",
     "fit_s",
     "model_loss",
-    "information_gain_first",
-    "information_gain_mean",
-    "information_gain_max",
-    "extrinsic_mean",
-    "saturated_fraction",
-    "value_spread",
+    *DIAGNOSTIC_FIELDS,
     "model_error_1step_m",
     "model_error_horizon_m",
 ]

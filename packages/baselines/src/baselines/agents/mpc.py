@@ -10,24 +10,14 @@ import numpy as np
 
 from ai_agent import Agent
 from ai_agent.config import AgentConfig
-from ai_agent.loop import run_episode
+from ai_agent.loop import DIAGNOSTIC_FIELDS, run_episode
 from baselines.agents.base import EpisodeResult
 from baselines.imagined import add_imagined_markers
 
 __all__ = ["MPCTrainer"]
 
 AGENT_FILE = "agent.pt"
-DIAGNOSTICS = (
-    "planning_hz",
-    "fit_s",
-    "model_loss",
-    "information_gain_first",
-    "information_gain_mean",
-    "information_gain_max",
-    "extrinsic_mean",
-    "saturated_fraction",
-    "value_spread",
-)
+DIAGNOSTICS = ("planning_hz", "fit_s", "model_loss", *DIAGNOSTIC_FIELDS)
 """The agent's per-episode statistics the bench keeps (see ``Agent.end_episode``)."""
 
 
