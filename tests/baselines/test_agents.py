@@ -7,14 +7,14 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import SAC
+from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import tilted_envs  # noqa: F401
 from baselines.agents.mpc import MPCTrainer
 from baselines.agents.sac import SACTrainer, SeededResets
-from baselines.config import SACConfig, agent_config, make_bench_config
+from baselines.config import HERConfig, SACConfig, agent_config, make_bench_config
 
 TASK = "TiltedPushing-v0"
 SMALL = SACConfig(learning_starts=30, buffer_size=1_000, batch_size=16, net_arch=(16, 16))
@@ -89,3 +89,41 @@ def test_mpc_trainer_records_positions_and_renders() -> None:
     shown = trainer.evaluate(5, render=True)
     assert len(shown.frames) == 30 and shown.frames[0].shape == (64, 64, 3)
     assert shown.stats["planning_hz"] > 0
+
+
+SMALL_HER = HERConfig(learning_starts=30, buffer_size=1_000, batch_size=16, net_arch=(16, 16))
+
+
+def test_sac_her_trains_on_goals_relabels_and_measures_the_real_target() -> None:
+    trainer = SACTrainer(TASK, SMALL_HER, seed=4, total_steps=1_000)
+    assert isinstance(trainer.model.replay_buffer, HerReplayBuffer)
+    assert trainer.vec_env.envs[0].unwrapped.goal == "table"
+    results = [trainer.train_episode(4 + e) for e in range(3)]
+    assert [r.steps for r in results] == [30, 30, 30] and trainer.model._n_updates == 60
+    # HER's relabelled samples carry the reward of the goal they were given: some must be reached.
+    buffer = trainer.model.replay_buffer
+    samples = buffer.sample(2_000)
+    rewards = samples.rewards.numpy().ravel()
+    assert (rewards >= 1).any() and (rewards < 1).any()
+    goals = samples.observations["desired_goal"].numpy()
+    assert len(np.unique(goals.round(6), axis=0)) > 3, "relabelled goals are the states the ball reached"
+    evaluation = trainer.evaluate(1_000_000)
+    assert evaluation.steps == 30 and not evaluation.success
+    assert np.array_equal(trainer.env.unwrapped.desired_goal, trainer.env.unwrapped.layout.target_center)
+
+
+def test_sac_her_save_and_load_continue_bit_for_bit(tmp_path: Path) -> None:
+    straight = SACTrainer(TASK, SMALL_HER, seed=1, total_steps=1_000)
+    expected = [straight.train_episode(1 + e).ret for e in range(4)]
+    first = SACTrainer(TASK, SMALL_HER, seed=1, total_steps=1_000)
+    got = [first.train_episode(1 + e).ret for e in range(2)]
+    first.save(tmp_path)
+    torch.manual_seed(999)
+    np.random.seed(999)
+    second = SACTrainer(TASK, SMALL_HER, seed=1, total_steps=1_000)
+    second.load(tmp_path)
+    assert isinstance(second.model.replay_buffer, HerReplayBuffer)
+    got += [second.train_episode(1 + e).ret for e in range(2, 4)]
+    assert got == expected
+    for a, b in zip(_params(straight.model), _params(second.model), strict=True):
+        assert torch.equal(a, b)

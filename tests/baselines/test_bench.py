@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from baselines.bench.report import collect
-from baselines.config import AGENTS, TASKS
+from baselines.config import AGENTS, SAC_AGENTS, TASKS
 from baselines.runner import METRIC_FIELDS, TIMING_FIELDS, read_metrics
 
 pytestmark = pytest.mark.slow
@@ -57,7 +57,7 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             assert (run / "done.json").exists()
             rows = read_metrics(run / "metrics.csv")
             assert list(rows[0]) == METRIC_FIELDS
-            assert len(rows) == (6 if agent == "sac" else 3)
+            assert len(rows) == (6 if agent in SAC_AGENTS else 3)
             assert [r["episode"] for r in rows] == list(range(len(rows)))
             assert all(r["env_steps"] == 30 * (i + 1) for i, r in enumerate(rows))
             coverage = [r["coverage"] for r in rows]
@@ -66,7 +66,7 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             assert len(list((run / "visits").glob("episode_*.npy"))) == 2
             resolved = json.loads((run / "config.json").read_text())
             assert (resolved["task"], resolved["agent"], resolved["episodes"]) == (task, agent, len(rows))
-            if agent != "sac":
+            if agent not in SAC_AGENTS:
                 assert resolved["agent_config"]["objective"]["intrinsic"] == (agent == "ai")
                 planned = rows[1:]  # episode 0 acts at random
                 assert all(0.0 < r["model_error_horizon_m"] < 1.0 and 0.0 < r["model_error_1step_m"] for r in planned)
@@ -82,7 +82,9 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             gif = run / "eval.gif"
             assert gif.read_bytes()[:6] == b"GIF89a"
             assert f"({gif.relative_to(out)})" in report
-    for label in ("active inference", "non-intrinsic MPC", "SAC"):
+    her = json.loads((out / "TiltedPushing-v0" / "sac-her" / "seed0" / "config.json").read_text())
+    assert her["agent_config"]["goal"] == "table" and her["agent_config"]["n_sampled_goal"] == 4
+    for label in ("active inference", "non-intrinsic MPC", "SAC", "SAC + HER"):
         assert report.count(f"| {label} | 1 |") == 2
     assert report.count("| first success |") == len(TASKS)  # the per-seed tables
     figures = ["eval_return", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
@@ -199,4 +201,4 @@ def test_imagined_paths_are_drawn_for_any_mpc_run(
     assert "30 frames" in result.stdout and (tmp_path / "i.gif").read_bytes()[:6] == b"GIF89a"
     sac = [sys.executable, "-m", "baselines.imagined", str(out / "TiltedPushing-v0" / "sac" / "seed0")]
     result = subprocess.run(sac, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 2 and "is a SAC run: only the MPC agents imagine" in result.stderr
+    assert result.returncode == 2 and "is a sac run: only the MPC agents imagine" in result.stderr

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from baselines.config import AGENTS, PRESETS, TASKS, BenchConfig, agent_config, make_bench_config
+from baselines.config import AGENTS, PRESETS, TASKS, BenchConfig, HERConfig, agent_config, make_bench_config
 
 
 def test_presets_build_and_differ_only_where_documented() -> None:
@@ -47,6 +47,10 @@ def test_config_round_trips_through_a_dict() -> None:
         ("smoke", ["sac.ent_coef=lots"], "sac.ent_coef must be 'auto', 'auto_<init>' or a number, got 'lots'"),
         ("smoke", ["agent_preset=slow"], "unknown agent_preset 'slow'; allowed: paper, fast"),
         ("smoke", ["episodes"], "override 'episodes' must look like key=value"),
+        ("smoke", ["sac_her.goal=anywhere"], "sac_her.goal must be 'table' or 'target', got 'anywhere'"),
+        ("smoke", ["sac_her.goal_selection_strategy=past"], "must be one of future, final, episode, got 'past'"),
+        ("smoke", ["sac_her.n_sampled_goal=0"], "sac_her.n_sampled_goal must be >= 1, got 0"),
+        ("smoke", ["sac_her.batch_size=0"], "sac_her.batch_size must be >= 1, got 0"),
     ],
 )
 def test_bad_settings_name_the_value(preset: str, overrides: list[str], message: str) -> None:
@@ -66,7 +70,7 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     ("args", "message"),
     [
         (["--tasks", "TiltedPushing-v9"], "unknown task 'TiltedPushing-v9'; allowed: TiltedPushing-v0, Tilted"),
-        (["--agents", "ai,ppo"], "unknown agent 'ppo'; allowed: ai, non-intrinsic, sac"),
+        (["--agents", "ai,ppo"], "unknown agent 'ppo'; allowed: ai, non-intrinsic, sac, sac-her"),
         (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, long, paper"),
         (["--set", "sac.gamma=high"], "sac.gamma must be a number, got 'high'"),
         (["--seeds", "0"], "seeds must be >= 1, got 0"),
@@ -109,3 +113,20 @@ def test_a_folder_of_another_bench_is_refused(tmp_path: Path) -> None:
     prepare_out(tmp_path, make_bench_config("smoke", ["seeds=3"]))  # selecting more jobs is fine
     with pytest.raises(ValueError, match="holds a bench with other settings \\(episodes differ\\)"):
         prepare_out(tmp_path, make_bench_config("smoke", ["episodes=9"]))
+
+
+def test_a_bench_recorded_before_a_new_section_resumes_and_records_it(tmp_path: Path) -> None:
+    import json
+
+    from baselines.bench import prepare_out
+
+    old = make_bench_config("long").to_dict()
+    del old["sac_her"]  # as a long bench started before sac-her existed wrote it
+    (tmp_path / "bench.json").write_text(json.dumps(old))
+    assert BenchConfig.from_dict(old).sac_her == HERConfig()  # an old record reads with the section's defaults
+    prepare_out(tmp_path, make_bench_config("long"))
+    recorded = json.loads((tmp_path / "bench.json").read_text())
+    assert recorded["sac_her"]["buffer_size"] == 300_000
+    # Once recorded, the new section is compared like any other.
+    with pytest.raises(ValueError, match="\\(sac_her differ\\)"):
+        prepare_out(tmp_path, make_bench_config("long", ["sac_her.gamma=0.99"]))

@@ -18,18 +18,24 @@ from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config
 
 __all__ = [
     "AGENTS",
+    "GOAL_SELECTION_STRATEGIES",
     "PRESETS",
     "TASKS",
     "BenchConfig",
+    "HERConfig",
     "SACConfig",
     "agent_config",
     "make_bench_config",
 ]
 
 TASKS = ("TiltedPushing-v0", "TiltedPushingMaze-v0")
-AGENTS = ("ai", "non-intrinsic", "sac")
+AGENTS = ("ai", "non-intrinsic", "sac", "sac-her")
 """``ai``: expected free energy with the information gain; ``non-intrinsic``: the same agent with the
-information term off; ``sac``: stable-baselines3's Soft Actor-Critic."""
+information term off; ``sac``: stable-baselines3's Soft Actor-Critic; ``sac-her``: SAC with Hindsight
+Experience Replay on the goal-conditioned form of the task."""
+SAC_AGENTS = ("sac", "sac-her")
+"""The agents trained by stable-baselines3 (many cheap episodes, no model of the dynamics)."""
+GOAL_SELECTION_STRATEGIES = ("future", "final", "episode")
 
 
 @dataclass
@@ -53,6 +59,28 @@ class SACConfig:
 
 
 @dataclass
+class HERConfig(SACConfig):
+    """SAC + Hindsight Experience Replay: rl-baselines3-zoo's FetchPush settings, sized for a laptop.
+
+    From the zoo's FetchPush entry: HER with ``goal_selection_strategy="future"`` and ``n_sampled_goal=4``,
+    ``learning_rate=1e-3``, ``gamma=0.95``, ``tau=0.05``. Not taken on the laptop presets: its 512 x 3
+    networks and batches of 2048 (about 30x the cost of a gradient step here; the ``paper`` preset keeps
+    them) and its TimeFeatureWrapper (sb3-contrib is not a dependency).
+    """
+
+    learning_rate: float = 1e-3
+    gamma: float = 0.95
+    tau: float = 0.05
+    n_sampled_goal: int = 4
+    """Relabelled goals per real transition (HER's k: 4 of every 5 samples are relabelled)."""
+    goal_selection_strategy: str = "future"
+    """Where relabelled goals come from: ``future`` (a later state of the same episode), ``final``, ``episode``."""
+    goal: str = "table"
+    """The training goals: ``table`` (drawn over the whole table each episode: HER's multi-goal setting) or
+    ``target`` (always the task's target). Evaluations always use the task's target."""
+
+
+@dataclass
 class BenchConfig:
     tasks: tuple[str, ...] = TASKS
     agents: tuple[str, ...] = AGENTS
@@ -63,7 +91,7 @@ class BenchConfig:
     maze_episodes: int = 40
     """Training episodes of the MPC agents on TiltedPushingMaze-v0."""
     sac_episode_factor: int = 10
-    """SAC trains this many times as many episodes (its episodes cost ~100x less wall time)."""
+    """SAC and SAC + HER train this many times as many episodes (their episodes cost ~100x less wall time)."""
     eval_every: int = 10
     """Evaluate (information term off / deterministic SAC policy) before every eval_every-th episode."""
     snapshots: int = 5
@@ -79,10 +107,11 @@ class BenchConfig:
     agent: list[str] = field(default_factory=list)
     """ai_agent overrides (``key=value``) applied to the preset, e.g. ``planner.iterations=5``."""
     sac: SACConfig = field(default_factory=SACConfig)
+    sac_her: HERConfig = field(default_factory=HERConfig)
 
     def episodes_for(self, task: str, agent: str) -> int:
         base = self.maze_episodes if "Maze" in task else self.episodes
-        return base * self.sac_episode_factor if agent == "sac" else base
+        return base * self.sac_episode_factor if agent in SAC_AGENTS else base
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -91,8 +120,10 @@ class BenchConfig:
     def from_dict(cls, data: dict[str, Any]) -> BenchConfig:
         data = dict(data)
         sac = SACConfig(**{k: tuple(v) if k == "net_arch" else v for k, v in data.pop("sac").items()})
+        # A bench recorded before sac-her existed has no section for it: the defaults.
+        her = HERConfig(**{k: tuple(v) if k == "net_arch" else v for k, v in data.pop("sac_her", {}).items()})
         data["tasks"], data["agents"] = tuple(data["tasks"]), tuple(data["agents"])
-        return cls(**data, sac=sac)
+        return cls(**data, sac=sac, sac_her=her)
 
 
 def _smoke() -> BenchConfig:
@@ -114,11 +145,15 @@ def _smoke() -> BenchConfig:
             "training.multi_step=2",
         ],
         sac=SACConfig(learning_starts=30, buffer_size=10_000, batch_size=32, net_arch=(32, 32)),
+        sac_her=HERConfig(learning_starts=30, buffer_size=10_000, batch_size=32, net_arch=(32, 32)),
     )
 
 
 def _default() -> BenchConfig:
-    return BenchConfig(sac=SACConfig(learning_starts=1_000, buffer_size=100_000))
+    return BenchConfig(
+        sac=SACConfig(learning_starts=1_000, buffer_size=100_000),
+        sac_her=HERConfig(learning_starts=1_000, buffer_size=100_000),
+    )
 
 
 def _paper() -> BenchConfig:
@@ -130,6 +165,8 @@ def _paper() -> BenchConfig:
         eval_every=100,
         checkpoint_every=50,
         agent_preset="paper",
+        # The zoo's FetchPush networks and batches in full: the paper preset is meant for a cluster.
+        sac_her=HERConfig(batch_size=2048, net_arch=(512, 512, 512)),
     )
 
 
@@ -148,6 +185,7 @@ def _long() -> BenchConfig:
         # the fast preset's defaults cannot slip into a run that resumes.
         agent=["objective.estimator=mutual_information", "objective.propagation=members"],
         sac=SACConfig(learning_starts=1_000, buffer_size=300_000),
+        sac_her=HERConfig(learning_starts=1_000, buffer_size=300_000),
     )
 
 
@@ -204,17 +242,29 @@ def validate(config: BenchConfig) -> None:
     if config.agent_preset not in AGENT_PRESETS:
         raise ValueError(f"unknown agent_preset {config.agent_preset!r}; allowed: {', '.join(AGENT_PRESETS)}")
     make_config(config.agent_preset, config.agent)  # raises on a bad agent.* key or value
-    s = config.sac
-    if s.ent_coef != "auto" and not s.ent_coef.startswith("auto_"):
-        try:
-            float(s.ent_coef)
-        except ValueError:
-            raise ValueError(f"sac.ent_coef must be 'auto', 'auto_<init>' or a number, got {s.ent_coef!r}") from None
-    for name in ("buffer_size", "batch_size", "train_freq"):
-        if getattr(s, name) < 1:
-            raise ValueError(f"sac.{name} must be >= 1, got {getattr(s, name)}")
-    if s.learning_starts < 0:
-        raise ValueError(f"sac.learning_starts must be >= 0, got {s.learning_starts}")
+    for section, s in (("sac", config.sac), ("sac_her", config.sac_her)):
+        if s.ent_coef != "auto" and not s.ent_coef.startswith("auto_"):
+            try:
+                float(s.ent_coef)
+            except ValueError:
+                raise ValueError(
+                    f"{section}.ent_coef must be 'auto', 'auto_<init>' or a number, got {s.ent_coef!r}"
+                ) from None
+        for name in ("buffer_size", "batch_size", "train_freq"):
+            if getattr(s, name) < 1:
+                raise ValueError(f"{section}.{name} must be >= 1, got {getattr(s, name)}")
+        if s.learning_starts < 0:
+            raise ValueError(f"{section}.learning_starts must be >= 0, got {s.learning_starts}")
+    her = config.sac_her
+    if her.goal_selection_strategy not in GOAL_SELECTION_STRATEGIES:
+        raise ValueError(
+            f"sac_her.goal_selection_strategy must be one of {', '.join(GOAL_SELECTION_STRATEGIES)}, "
+            f"got {her.goal_selection_strategy!r}"
+        )
+    if her.n_sampled_goal < 1:
+        raise ValueError(f"sac_her.n_sampled_goal must be >= 1, got {her.n_sampled_goal}")
+    if her.goal not in ("table", "target"):
+        raise ValueError(f"sac_her.goal must be 'table' or 'target', got {her.goal!r}")
 
 
 def agent_config(config: BenchConfig, agent: str, seed: int, device: str = "cpu") -> AgentConfig:

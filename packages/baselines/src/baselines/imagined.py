@@ -71,11 +71,12 @@ def record(run_folder: Path, out: Path, seed: int = 2_000_000, size: int = 480) 
     os.environ.setdefault("MUJOCO_GL", "egl")
     from ai_agent.config import AgentConfig
     from baselines.agents.mpc import MPCTrainer
+    from baselines.config import SAC_AGENTS
     from tilted_envs.demo import save_gif
 
     config = json.loads((run_folder / "config.json").read_text())
-    if config["agent"] == "sac":
-        raise ValueError(f"{run_folder} is a SAC run: only the MPC agents imagine (ai, non-intrinsic)")
+    if config["agent"] in SAC_AGENTS:
+        raise ValueError(f"{run_folder} is a {config['agent']} run: only the MPC agents imagine (ai, non-intrinsic)")
     folders = [run_folder / name for name in ("checkpoint", "checkpoint.old")]
     checkpoint = next((f for f in folders if (f / "agent.pt").exists()), None)
     if checkpoint is None:

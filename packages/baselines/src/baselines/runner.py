@@ -98,7 +98,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     import torch
 
     import tilted_envs  # noqa: F401  (registers the tasks)
-    from baselines.config import BenchConfig, agent_config
+    from baselines.config import SAC_AGENTS, BenchConfig, agent_config
     from baselines.coverage import VisitationGrid
 
     torch.set_num_threads(max(1, job.threads))
@@ -107,12 +107,13 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "error.txt").unlink(missing_ok=True)
 
-    if job.agent == "sac":
+    if job.agent in SAC_AGENTS:
         from baselines.agents.sac import SACTrainer
 
         max_steps = gym.spec(job.task).max_episode_steps or 1000
-        trainer: Any = SACTrainer(job.task, config.sac, job.seed, total_steps=episodes * max_steps)
-        own_config = dataclasses.asdict(config.sac)
+        sac_config = config.sac_her if job.agent == "sac-her" else config.sac
+        trainer: Any = SACTrainer(job.task, sac_config, job.seed, total_steps=episodes * max_steps)
+        own_config = dataclasses.asdict(sac_config)
     else:
         from baselines.agents.mpc import MPCTrainer
 

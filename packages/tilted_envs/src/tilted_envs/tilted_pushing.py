@@ -469,7 +469,7 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         mujoco.mj_step(self.model, data, nstep=self.frame_skip)
 
         observation, info = self._observe()
-        reward = float(info["is_success"]) + self.action_weight * (1.0 - float(a @ a) / a.size)
+        reward = float(info["is_success"]) + self.action_reward(a)
         terminated = self.terminate_when_trapped and info.get("trapped", False)
         if self.render_mode == "human":
             self.render()
@@ -532,6 +532,11 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         return self._reset_info
 
     # ------------------------------------------------------------------ helpers
+    def action_reward(self, action: NDArray[np.floating]) -> float:
+        """The dense part of the reward: ``action_weight * (1 - |a|^2 / n)`` of the action as passed."""
+        a = np.asarray(action, dtype=np.float64)
+        return self.action_weight * (1.0 - float(a @ a) / a.size)
+
     def ball_position_3d(self) -> NDArray[np.float64]:
         """The ball centre in the table frame (m)."""
         p = self.data.qpos[self._ball_qpos : self._ball_qpos + 3]

@@ -6,6 +6,11 @@ time until the episode ends, so SB3 does exactly what one long ``learn`` call wo
 per env step after ``learning_starts``) while the runner gets the episode boundaries it needs for
 evaluations, metrics and checkpoints. A checkpoint holds the model, its replay buffer and every random
 generator SB3 draws from, so a resumed run continues bit for bit.
+
+Given a :class:`~baselines.config.HERConfig`, the same trainer is SAC + Hindsight Experience Replay: it
+trains on the goal-conditioned form of the task (``tilted_envs.GOAL_TASKS``, goals from ``config.goal``)
+with SB3's ``HerReplayBuffer``, and evaluates on the task's own target. Success, in training and in
+evaluation, always means the task's target zone (``info["in_target"]``), not the episode's goal.
 """
 
 from __future__ import annotations
@@ -17,14 +22,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import SAC
+from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from baselines.agents.base import EpisodeResult
-from baselines.config import SACConfig
+from baselines.config import HERConfig, SACConfig
 
 __all__ = ["SACTrainer", "SeededResets"]
 
@@ -54,20 +59,43 @@ class _EpisodeRecorder(BaseCallback):
     def _on_step(self) -> bool:
         info = self.locals["infos"][0]
         self.positions.append(np.asarray(info["ball_position"]))
-        self.success |= bool(info.get("is_success", False))
+        self.success |= _in_target(info)
         if self.locals["dones"][0]:
             self.episode = info["episode"]  # written by Monitor: r (return), l (length), t
         return True
 
 
+def _in_target(info: dict[str, Any]) -> bool:
+    """The ball lies in the task's target zone (the goal-conditioned env's ``is_success`` is its own goal)."""
+    return bool(info.get("in_target", info.get("is_success", False)))
+
+
 class SACTrainer:
     def __init__(self, task: str, config: SACConfig, seed: int, total_steps: int, render_size: int = 320) -> None:
         self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
-        self._wrapper = SeededResets(Monitor(gym.make(task), info_keywords=("is_success",)), seed)
+        self.her = isinstance(config, HERConfig)
+        if self.her:
+            from tilted_envs import GOAL_TASKS
+
+            assert isinstance(config, HERConfig)
+            if task not in GOAL_TASKS:
+                raise ValueError(f"sac-her needs a task with a goal-conditioned form ({', '.join(GOAL_TASKS)})")
+            self.eval_task, train_env = GOAL_TASKS[task], gym.make(GOAL_TASKS[task], goal=config.goal)
+            extra: dict[str, Any] = {
+                "replay_buffer_class": HerReplayBuffer,
+                "replay_buffer_kwargs": {
+                    "n_sampled_goal": config.n_sampled_goal,
+                    "goal_selection_strategy": config.goal_selection_strategy,
+                },
+            }
+        else:
+            self.eval_task, train_env, extra = task, gym.make(task), {}
+        self._wrapper = SeededResets(Monitor(train_env, info_keywords=("is_success",)), seed)
         self.vec_env = DummyVecEnv([lambda: self._wrapper])
-        self.env = gym.make(task)  # evaluation episodes run here
+        # Evaluation episodes run here: for HER, the goal-conditioned env with the task's target as goal.
+        self.env = gym.make(self.eval_task)
         self.model = SAC(
-            "MlpPolicy",
+            "MultiInputPolicy" if self.her else "MlpPolicy",
             self.vec_env,
             learning_rate=config.learning_rate,
             # A buffer larger than the whole run only costs memory and checkpoint time.
@@ -83,6 +111,7 @@ class SACTrainer:
             seed=seed,
             device="cpu",
             verbose=0,
+            **extra,
         )
         self.model.set_logger(configure(None, []))  # no stdout tables; the runner writes the metrics
 
@@ -98,7 +127,7 @@ class SACTrainer:
 
     def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
         size = self.render_size
-        env = gym.make(self.task, render_mode="rgb_array", width=size, height=size) if render else self.env
+        env = gym.make(self.eval_task, render_mode="rgb_array", width=size, height=size) if render else self.env
         obs, _ = env.reset(seed=seed)
         total, success, steps, done = 0.0, False, 0, False
         positions: list[np.ndarray] = []
@@ -107,7 +136,7 @@ class SACTrainer:
             action, _ = self.model.predict(obs, deterministic=True)
             obs, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
-            success |= bool(info.get("is_success", False))
+            success |= _in_target(info)
             positions.append(np.asarray(info["ball_position"]))
             if render:
                 frames.append(env.render())

@@ -20,7 +20,7 @@ from baselines.runner import Job
 __all__ = ["BenchResult", "available_cores", "make_jobs", "prepare_out", "run_bench"]
 
 # Rough wall time of an episode relative to SAC's (measured on the default preset, 1 thread per job).
-_COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0}
+_COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0, "sac-her": 1.3}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
 
@@ -36,7 +36,11 @@ class BenchResult:
 
 
 def prepare_out(out: Path, config: BenchConfig) -> None:
-    """Create ``out`` and record the config; refuse a folder that holds a bench with other settings."""
+    """Create ``out`` and record the config; refuse a folder that holds a bench with other settings.
+
+    A setting the recorded bench does not have at all (a section added to the bench after the folder was
+    made, such as ``sac_her``) shapes none of its runs: it is accepted and added to the record.
+    """
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -47,13 +51,19 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
     # Through JSON, so tuples compare equal to the lists they were written as.
     mine = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in _SELECTION}
     if recorded.exists():
-        theirs = {k: v for k, v in json.loads(recorded.read_text()).items() if k not in _SELECTION}
-        differ = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+        record = json.loads(recorded.read_text())
+        theirs = {k: v for k, v in record.items() if k not in _SELECTION}
+        differ = sorted(k for k in theirs if mine.get(k) != theirs[k])
         if differ:
             raise ValueError(
                 f"{str(out)!r} holds a bench with other settings ({', '.join(differ)} differ); "
                 "resume it with the same preset and --set values, or choose another --out"
             )
+        added = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in record}
+        if added:
+            tmp = recorded.with_suffix(".tmp")
+            tmp.write_text(json.dumps({**record, **added}, indent=2, sort_keys=True))
+            tmp.replace(recorded)
     else:
         tmp = recorded.with_suffix(".tmp")
         tmp.write_text(json.dumps(config.to_dict(), indent=2, sort_keys=True))

@@ -22,8 +22,8 @@ from baselines.runner import read_metrics
 
 __all__ = ["RunSummary", "collect", "write_report"]
 
-LABELS = {"ai": "active inference", "non-intrinsic": "non-intrinsic MPC", "sac": "SAC"}
-COLORS = {"ai": "tab:blue", "non-intrinsic": "tab:orange", "sac": "tab:purple"}
+LABELS = {"ai": "active inference", "non-intrinsic": "non-intrinsic MPC", "sac": "SAC", "sac-her": "SAC + HER"}
+COLORS = {"ai": "tab:blue", "non-intrinsic": "tab:orange", "sac": "tab:purple", "sac-her": "tab:green"}
 
 
 @dataclass
