@@ -293,3 +293,30 @@ def test_agent_load_reads_the_loop_checkpoint_and_the_cli_evaluates_it(tmp_path:
     assert "Pendulum-v1" in result.stdout and "over 2 episodes (seeds 3000000..3000001)" in result.stdout
     result = subprocess.run([*evaluate[:5], str(tmp_path / "nothing")], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 2 and "does not exist" in result.stderr
+
+
+def test_evaluations_average_several_seeded_episodes(tmp_path: Path) -> None:
+    from ai_agent.loop import evaluation_seeds
+
+    # The first seed is the single-episode evaluation's, the others lie beyond any training episode.
+    assert evaluation_seeds(3, 9, 3) == [1_000_012, 11_000_012, 21_000_012]
+    rows = run(RunConfig(ENV_ID, episodes=3, out=tmp_path / "three", eval_every=2, eval_episodes=3), small_config())
+    evaluated = [r for r in rows if not math.isnan(r["eval_return"])]
+    assert len(evaluated) == 1 and evaluated[0]["eval_success"] in (0.0, 1 / 3, 2 / 3, 1.0)
+    single = run(RunConfig(ENV_ID, episodes=3, out=tmp_path / "one", eval_every=2, eval_episodes=1), small_config())
+    # Evaluations do not disturb training: the training episodes are the same whatever their number.
+    assert [r["return"] for r in rows] == [r["return"] for r in single]
+    with pytest.raises(ValueError, match=r"run\.eval_episodes: 3 there, 1 now"):
+        run(RunConfig(ENV_ID, episodes=4, out=tmp_path / "three", eval_every=2, eval_episodes=1), small_config())
+
+
+def test_a_run_recorded_before_eval_episodes_existed_resumes_with_one(tmp_path: Path) -> None:
+    import json
+
+    run(RunConfig(ENV_ID, episodes=2, out=tmp_path, eval_every=5, eval_episodes=1), small_config())
+    recorded = json.loads((tmp_path / "config.json").read_text())
+    del recorded["run"]["eval_episodes"]  # as the loop wrote it before
+    (tmp_path / "config.json").write_text(json.dumps(recorded))
+    with pytest.raises(ValueError, match=r"run\.eval_episodes: 1 there, 5 now"):
+        run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=5), small_config())
+    assert len(run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=5, eval_episodes=1), small_config())) == 3

@@ -202,3 +202,24 @@ def test_imagined_paths_are_drawn_for_any_mpc_run(
     sac = [sys.executable, "-m", "baselines.imagined", str(out / "TiltedPushing-v0" / "sac" / "seed0")]
     result = subprocess.run(sac, capture_output=True, text=True, timeout=300)
     assert result.returncode == 2 and "is a sac run: only the MPC agents imagine" in result.stderr
+
+
+def test_every_run_of_the_bench_evaluates_over_seeded_episodes(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float], tmp_path: Path
+) -> None:
+    out, _, _ = smoke
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    for agent in AGENTS:
+        run = out / "TiltedPushing-v0" / agent / "seed0"
+        gif = tmp_path / f"{agent}.gif"
+        cmd = [sys.executable, "-m", "baselines.evaluate", str(run), "--episodes", "2", "--record", str(gif)]
+        result = subprocess.run([*cmd, "--size", "64"], capture_output=True, text=True, env=env, timeout=300)
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert "over 2 episodes (seeds 3000000..3000001)" in result.stdout and "success 0.00" in result.stdout
+        assert gif.read_bytes()[:6] == b"GIF89a"
+    # The same seeds give the same episodes: SAC's deterministic policy twice gives the same return.
+    sac = [sys.executable, "-m", "baselines.evaluate", str(out / "TiltedPushing-v0" / "sac" / "seed0")]
+    first, again = (subprocess.run(sac, capture_output=True, text=True, env=env, timeout=300) for _ in range(2))
+    assert first.stdout.split(":")[-1] == again.stdout.split(":")[-1]
+    bad = subprocess.run([*sac[:3], str(tmp_path)], capture_output=True, text=True, env=env, timeout=300)
+    assert bad.returncode == 2 and "is not a bench run folder (no config.json)" in bad.stderr

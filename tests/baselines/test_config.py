@@ -111,7 +111,7 @@ def test_a_folder_of_another_bench_is_refused(tmp_path: Path) -> None:
 
     prepare_out(tmp_path, make_bench_config("smoke"))
     prepare_out(tmp_path, make_bench_config("smoke", ["seeds=3"]))  # selecting more jobs is fine
-    with pytest.raises(ValueError, match="holds a bench with other settings \\(episodes differ\\)"):
+    with pytest.raises(ValueError, match="holds a bench with other settings \\(episodes: 3 there, 9 now\\)"):
         prepare_out(tmp_path, make_bench_config("smoke", ["episodes=9"]))
 
 
@@ -128,5 +128,19 @@ def test_a_bench_recorded_before_a_new_section_resumes_and_records_it(tmp_path: 
     recorded = json.loads((tmp_path / "bench.json").read_text())
     assert recorded["sac_her"]["buffer_size"] == 300_000
     # Once recorded, the new section is compared like any other.
-    with pytest.raises(ValueError, match="\\(sac_her differ\\)"):
+    with pytest.raises(ValueError, match="\\(sac_her differs\\)"):
         prepare_out(tmp_path, make_bench_config("long", ["sac_her.gamma=0.99"]))
+
+
+def test_a_bench_recorded_with_single_episode_evaluations_resumes_only_with_them(tmp_path: Path) -> None:
+    import json
+
+    from baselines.bench import prepare_out
+
+    old = make_bench_config("long").to_dict()
+    del old["eval_episodes"], old["sac_her"]
+    (tmp_path / "bench.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match="eval_episodes: 1 there, 5 now"):
+        prepare_out(tmp_path, make_bench_config("long"))
+    prepare_out(tmp_path, make_bench_config("long", ["eval_episodes=1"]))
+    assert json.loads((tmp_path / "bench.json").read_text())["eval_episodes"] == 1

@@ -82,6 +82,9 @@ class Agent:
         # Diagnostics of the executed plans draw from their own generator, so that switching them off (or
         # changing them) leaves the agent's behaviour unchanged.
         self.diagnostics_generator = torch.Generator(device=self.device).manual_seed(c.seed + 1)
+        # Evaluation episodes plan with their own generator too: how often and how many evaluations run
+        # does not change what the agent does in training.
+        self.evaluation_generator = torch.Generator(device=self.device).manual_seed(c.seed + 2)
         self._diagnostics: dict[str, list[float]] = {}
         self.last_plan: Tensor | None = None
         """The last planned action sequence ``[H, A]`` in [-1, 1] (its first action was executed)."""
@@ -114,10 +117,12 @@ class Agent:
         with torch.no_grad():
             state = self.dynamics.normalize_obs(torch.as_tensor(observation, dtype=torch.float32, device=self.device))
 
-            def objective(candidates: torch.Tensor) -> torch.Tensor:
-                return self.objective(state, candidates, evaluation=evaluation, generator=self.generator)[0]
+            generator = self.evaluation_generator if evaluation else self.generator
 
-            plan, info = self.planner.plan(objective, state, self.generator, remember=not evaluation)
+            def objective(candidates: torch.Tensor) -> torch.Tensor:
+                return self.objective(state, candidates, evaluation=evaluation, generator=generator)[0]
+
+            plan, info = self.planner.plan(objective, state, generator, remember=not evaluation)
             self.last_plan, self._last_state = plan, state
             if not evaluation:
                 diagnosis = self.objective.diagnose(state, plan, self.diagnostics_generator)
@@ -280,6 +285,7 @@ class Agent:
             "episodes_seen": self.episodes_seen,
             "torch_rng": self.generator.get_state(),
             "diagnostics_rng": self.diagnostics_generator.get_state(),
+            "evaluation_rng": self.evaluation_generator.get_state(),
             "numpy_rng": self.rng.bit_generator.state,
         }
 
@@ -302,6 +308,8 @@ class Agent:
         self.generator.set_state(state["torch_rng"])
         if "diagnostics_rng" in state:  # absent in checkpoints written before the diagnostics existed
             self.diagnostics_generator.set_state(state["diagnostics_rng"])
+        if "evaluation_rng" in state:  # absent in checkpoints written before evaluations had their own
+            self.evaluation_generator.set_state(state["evaluation_rng"])
         self.rng.bit_generator.state = state["numpy_rng"]
 
     def save(self, path: str | Path) -> None:

@@ -40,6 +40,9 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--out", type=Path, required=True)
     train.add_argument("--eval-every", type=_positive_int, default=5)
+    train.add_argument(
+        "--eval-episodes", type=_positive_int, default=5, help="episodes per evaluation (default: %(default)s)"
+    )
     train.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
     train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: torch's choice)")
     train.add_argument("--max-episode-steps", type=_positive_int, default=None)
@@ -208,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         out=out,
         seed=args.seed,
         eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
         max_episode_steps=args.max_episode_steps,
     )
     try:

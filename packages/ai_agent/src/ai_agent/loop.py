@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 
 from ai_agent.agent import Agent
@@ -28,8 +29,11 @@ from ai_agent.config import AgentConfig
 
 __all__ = [
     "DIAGNOSTIC_FIELDS",
+    "EVAL_SEED_OFFSET",
     "METRIC_FIELDS",
     "RunConfig",
+    "evaluate",
+    "evaluation_seeds",
     "log_scalars",
     "read_metrics",
     "run",
@@ -76,8 +80,29 @@ class RunConfig:
     seed: int = 0
     eval_every: int = 10
     """Evaluate (intrinsic term off) before every training episode e with (e + 1) % eval_every == 0."""
+    eval_episodes: int = 5
+    """Episodes per evaluation; ``eval_return`` is their mean return, ``eval_success`` their success rate."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     max_episode_steps: int | None = None
+
+
+EVAL_SEED_OFFSET = 1_000_000
+"""Evaluation episodes never share a reset seed with training episodes (``seed + e``, e < 10^6)."""
+
+
+def evaluation_seeds(seed: int, episode: int, count: int) -> list[int]:
+    """The reset seeds of the ``count`` evaluation episodes before training episode ``episode``.
+
+    The first is ``seed + 1_000_000 + episode`` (what single-episode evaluations always used, so that runs
+    made with one evaluation episode stay reproducible); the k-th adds k * 10^7, beyond any episode index.
+    """
+    return [seed + EVAL_SEED_OFFSET + episode + 10 * EVAL_SEED_OFFSET * k for k in range(count)]
+
+
+def evaluate(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[float, float]:
+    """Mean return and success rate of evaluation episodes (information term off) from ``seeds``."""
+    results = [run_episode(env, agent, s, evaluation=True) for s in seeds]
+    return float(np.mean([r[0] for r in results])), float(np.mean([r[1] for r in results]))
 
 
 def run_episode(
@@ -134,6 +159,8 @@ def run(
         raise ValueError(f"episodes must be >= 1, got {config.episodes}")
     if config.eval_every < 1:
         raise ValueError(f"eval_every must be >= 1, got {config.eval_every}")
+    if config.eval_episodes < 1:
+        raise ValueError(f"eval_episodes must be >= 1, got {config.eval_episodes}")
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     if (out / CHECKPOINT).exists():
@@ -161,10 +188,9 @@ def run(
     for episode in range(start_episode, config.episodes):
         row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
         if episode >= agent.config.random_episodes and (episode + 1) % config.eval_every == 0:
-            eval_return, eval_success, _, _ = run_episode(
-                env, agent, config.seed + 1_000_000 + episode, evaluation=True
-            )
-            row.update(eval_return=eval_return, eval_success=float(eval_success))
+            seeds = evaluation_seeds(config.seed, episode, config.eval_episodes)
+            eval_return, eval_success = evaluate(env, agent, seeds)
+            row.update(eval_return=eval_return, eval_success=eval_success)
         ret, success, steps, stats = run_episode(env, agent, config.seed + episode)
         env_steps += steps
         row.update(
@@ -213,7 +239,8 @@ def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> N
     recorded = json.loads(recorded_path.read_text())
     mine = {"run": _jsonable(config), "agent": agent_config.to_dict()}
     mine = json.loads(json.dumps(mine))  # tuples as the lists they were written as
-    theirs, ours = _flat(recorded), _flat(mine)
+    # A setting added after the run was recorded counts as what the run did without it.
+    theirs, ours = {**_ADDED_LATER, **_flat(recorded)}, _flat(mine)
     ignored = {"run.episodes", "run.out"}
     differ = sorted(k for k in (set(theirs) | set(ours)) - ignored if theirs.get(k) != ours.get(k))
     if differ:
@@ -223,6 +250,9 @@ def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> N
             f"{out} holds a run with other settings ({shown}{more}); resume it with the same settings "
             "or choose another --out"
         )
+
+
+_ADDED_LATER = {"run.eval_episodes": 1}
 
 
 def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

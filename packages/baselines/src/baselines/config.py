@@ -94,6 +94,8 @@ class BenchConfig:
     """SAC and SAC + HER train this many times as many episodes (their episodes cost ~100x less wall time)."""
     eval_every: int = 10
     """Evaluate (information term off / deterministic SAC policy) before every eval_every-th episode."""
+    eval_episodes: int = 5
+    """Episodes per evaluation: ``eval_return`` is their mean return, ``eval_success`` their success rate."""
     snapshots: int = 5
     """Visitation maps saved at this many evenly spaced points of training."""
     grid: int = 50
@@ -134,6 +136,7 @@ def _smoke() -> BenchConfig:
         maze_episodes=3,
         sac_episode_factor=2,
         eval_every=2,
+        eval_episodes=2,
         snapshots=2,
         agent=[
             "planner.horizon=5",
@@ -235,7 +238,8 @@ def validate(config: BenchConfig) -> None:
             raise ValueError(f"unknown agent {agent!r}; allowed: {', '.join(AGENTS)}")
     if not config.tasks or not config.agents:
         raise ValueError("a bench needs at least one task and one agent")
-    positive = ("seeds", "episodes", "maze_episodes", "sac_episode_factor", "eval_every", "snapshots", "grid")
+    positive = ("seeds", "episodes", "maze_episodes", "sac_episode_factor", "eval_every", "eval_episodes")
+    positive += ("snapshots", "grid")
     for name in (*positive, "checkpoint_every"):
         if getattr(config, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(config, name)}")

@@ -12,7 +12,9 @@ A run folder holds::
     done.json          written last: the run is finished and will be skipped by a re-run
     error.txt          the traceback, if the run failed
 
-Episode ``e`` resets the env with ``seed + e``; evaluation episodes use ``seed + 1_000_000 + e``.
+Episode ``e`` resets the env with ``seed + e``; the evaluation before it runs ``eval_episodes`` episodes from
+``ai_agent.loop.evaluation_seeds`` (the first ``seed + 1_000_000 + e``) and records their mean return and
+success rate.
 """
 
 from __future__ import annotations
@@ -30,7 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from ai_agent.loop import DIAGNOSTIC_FIELDS, log_scalars, read_metrics, tensorboard_writer, write_metrics
+from ai_agent.loop import (
+    DIAGNOSTIC_FIELDS,
+    evaluation_seeds,
+    log_scalars,
+    read_metrics,
+    tensorboard_writer,
+    write_metrics,
+)
 
 __all__ = ["METRIC_FIELDS", "Job", "read_metrics", "run_job"]
 
@@ -140,8 +149,11 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     for episode in range(start, episodes):
         row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
         if (episode + 1) % config.eval_every == 0:
-            result = trainer.evaluate(job.seed + 1_000_000 + episode)
-            row.update(eval_return=result.ret, eval_success=float(result.success))
+            results = [trainer.evaluate(s) for s in evaluation_seeds(job.seed, episode, config.eval_episodes)]
+            row.update(
+                eval_return=float(np.mean([r.ret for r in results])),
+                eval_success=float(np.mean([r.success for r in results])),
+            )
         result = trainer.train_episode(job.seed + episode)
         grid.add(result.positions)
         env_steps += result.steps

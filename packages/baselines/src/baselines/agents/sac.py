@@ -160,10 +160,12 @@ class SACTrainer:
             folder / "sac_state.pt",
         )
 
-    def load(self, folder: Path) -> None:
+    def load(self, folder: Path, replay_buffer: bool = True) -> None:
+        """Continue from ``save``'s files; ``replay_buffer=False`` skips the buffer (enough to evaluate)."""
         state = torch.load(folder / "sac_state.pt", weights_only=False)
         self.model = SAC.load(folder / "sac.zip", env=self.vec_env, device="cpu")
-        self.model.load_replay_buffer(folder / "replay_buffer.pkl")
+        if replay_buffer:
+            self.model.load_replay_buffer(folder / "replay_buffer.pkl")
         self.model.set_logger(configure(None, []))
         # Recreate the observation the interrupted run had after its last auto-reset (same seed).
         self._wrapper.resets = state["resets"] - 1

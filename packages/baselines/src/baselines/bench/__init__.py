@@ -23,6 +23,10 @@ __all__ = ["BenchResult", "available_cores", "make_jobs", "prepare_out", "run_be
 _COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0, "sac-her": 1.3}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
+_ANY = object()
+# Settings added to the bench after benches were recorded without them, with what those benches did:
+# ``eval_episodes`` (they evaluated one episode), ``sac_her`` (no run of theirs used it: any value).
+_ADDED_LATER: dict[str, Any] = {"eval_episodes": 1, "sac_her": _ANY}
 
 
 @dataclass
@@ -38,8 +42,9 @@ class BenchResult:
 def prepare_out(out: Path, config: BenchConfig) -> None:
     """Create ``out`` and record the config; refuse a folder that holds a bench with other settings.
 
-    A setting the recorded bench does not have at all (a section added to the bench after the folder was
-    made, such as ``sac_her``) shapes none of its runs: it is accepted and added to the record.
+    A setting the recorded bench does not have (added to the bench after the folder was made) counts as
+    what that bench did without it (``_ADDED_LATER``: one evaluation episode; any ``sac_her`` section, which
+    none of its runs used); once accepted it is added to the record and compared from then on.
     """
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -52,11 +57,15 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
     mine = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in _SELECTION}
     if recorded.exists():
         record = json.loads(recorded.read_text())
-        theirs = {k: v for k, v in record.items() if k not in _SELECTION}
-        differ = sorted(k for k in theirs if mine.get(k) != theirs[k])
+        theirs = {k: v for k, v in {**_ADDED_LATER, **record}.items() if k not in _SELECTION}
+        differ = sorted(k for k in theirs if theirs[k] is not _ANY and mine.get(k) != theirs[k])
         if differ:
+            shown = ", ".join(
+                f"{k}: {theirs[k]!r} there, {mine.get(k)!r} now" if not isinstance(theirs[k], dict) else f"{k} differs"
+                for k in differ
+            )
             raise ValueError(
-                f"{str(out)!r} holds a bench with other settings ({', '.join(differ)} differ); "
+                f"{str(out)!r} holds a bench with other settings ({shown}); "
                 "resume it with the same preset and --set values, or choose another --out"
             )
         added = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in record}

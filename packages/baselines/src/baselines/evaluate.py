@@ -1,0 +1,129 @@
+"""Evaluate any run of the bench (ai, non-intrinsic, sac, sac-her) from its latest checkpoint.
+
+    python -m baselines.evaluate RUN_FOLDER [--episodes 10] [--seed 3000000] [--record out.gif] [--human]
+
+``RUN_FOLDER`` is ``<bench>/<task>/<agent>/seed<k>``. Episode k resets with ``seed + k`` (the default
+3,000,000 lies beyond the seeds training and the bench's evaluations use). The MPC agents plan with the
+information term off; the SAC agents act with their deterministic policy; SAC + HER is asked for the task's
+target. Prints the mean ± std return and the success rate (the ball in the target zone at some step).
+``--record`` writes the first episode as a GIF (with the MPC agents' imagined paths drawn), ``--human``
+shows every episode in MuJoCo's viewer (needs a display).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["evaluate_run", "load_trainer", "main"]
+
+
+def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
+    """The run's trainer (``MPCTrainer`` or ``SACTrainer``) with its latest checkpoint loaded, for evaluation."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import gymnasium as gym
+
+    import tilted_envs  # noqa: F401  (registers the tasks)
+    from ai_agent.config import AgentConfig
+    from baselines.config import SAC_AGENTS, HERConfig, SACConfig
+
+    config_path = run_folder / "config.json"
+    if not config_path.exists():
+        raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
+    config = json.loads(config_path.read_text())
+    folders = [run_folder / name for name in ("checkpoint", "checkpoint.old")]
+    checkpoint = next((f for f in folders if (f / "runner.pt").exists()), None)
+    if checkpoint is None:
+        raise ValueError(f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt)")
+    task, agent = config["task"], config["agent"]
+    if agent in SAC_AGENTS:
+        from baselines.agents.sac import SACTrainer
+
+        own = {k: tuple(v) if k == "net_arch" else v for k, v in config["agent_config"].items()}
+        sac_config = HERConfig(**own) if agent == "sac-her" else SACConfig(**own)
+        steps = config["episodes"] * (gym.spec(task).max_episode_steps or 1000)
+        trainer: Any = SACTrainer(task, sac_config, config["seed"], total_steps=steps, render_size=render_size)
+        trainer.load(checkpoint, replay_buffer=False)
+    else:
+        from baselines.agents.mpc import MPCTrainer
+
+        trainer = MPCTrainer(task, AgentConfig.from_dict(config["agent_config"]), render_size=render_size)
+        trainer.load(checkpoint)
+    return trainer
+
+
+def evaluate_run(
+    run_folder: Path,
+    episodes: int = 10,
+    seed: int = 3_000_000,
+    record: Path | None = None,
+    human: bool = False,
+    size: int = 480,
+) -> dict[str, Any]:
+    """Mean and std of the return and the success rate over ``episodes`` seeded evaluation episodes."""
+    import gymnasium as gym
+
+    trainer = load_trainer(run_folder, size)
+    if human:
+        trainer.env.close()
+        trainer.env = gym.make(getattr(trainer, "eval_task", trainer.task), render_mode="human")
+    returns, successes = [], []
+    for k in range(episodes):
+        result = trainer.evaluate(seed + k, render=record is not None and k == 0)
+        if result.frames:
+            from tilted_envs.demo import save_gif
+
+            save_gif(result.frames, record, fps=4)
+        returns.append(result.ret)
+        successes.append(result.success)
+    trainer.close()
+    return {
+        "return_mean": float(np.mean(returns)),
+        "return_std": float(np.std(returns, ddof=1)) if episodes > 1 else 0.0,
+        "success_rate": float(np.mean(successes)),
+        "episodes": episodes,
+    }
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.evaluate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("run", type=Path, help="a bench run folder: <bench>/<task>/<agent>/seed<k>")
+    parser.add_argument("--episodes", type=_positive_int, default=10)
+    parser.add_argument("--seed", type=int, default=3_000_000, help="episode k resets with seed + k")
+    parser.add_argument("--record", type=Path, help="write the first episode as a GIF")
+    parser.add_argument("--human", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
+    parser.add_argument("--size", type=_positive_int, default=480, help="GIF frame width and height in pixels")
+    args = parser.parse_args(argv)
+    if args.human and not os.environ.get("DISPLAY"):
+        parser.error("--human needs a display (DISPLAY is not set); use --record out.gif instead")
+    try:
+        result = evaluate_run(args.run, args.episodes, args.seed, args.record, args.human, args.size)
+    except (ValueError, FileNotFoundError) as e:
+        parser.error(str(e))
+    last = args.seed + args.episodes - 1
+    print(
+        f"{args.run}: return {result['return_mean']:.4f} ± {result['return_std']:.4f}, success "
+        f"{result['success_rate']:.2f} over {args.episodes} episodes (seeds {args.seed}..{last})"
+        + (f"; first episode in {args.record}" if args.record else "")
+    )
+
+
+if __name__ == "__main__":
+    main()
