@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import gymnasium as gym
@@ -100,6 +101,8 @@ def test_sac_her_trains_on_goals_relabels_and_measures_the_real_target() -> None
     assert trainer.vec_env.envs[0].unwrapped.goal == "table"
     results = [trainer.train_episode(4 + e) for e in range(3)]
     assert [r.steps for r in results] == [30, 30, 30] and trainer.model._n_updates == 60
+    # The return is the task's (no success: the action term alone, at most 0.001 per step), not the goal's.
+    assert all(0 < r.ret <= 0.03 for r in results)
     # HER's relabelled samples carry the reward of the goal they were given: some must be reached.
     buffer = trainer.model.replay_buffer
     samples = buffer.sample(2_000)
@@ -127,3 +130,11 @@ def test_sac_her_save_and_load_continue_bit_for_bit(tmp_path: Path) -> None:
     assert got == expected
     for a, b in zip(_params(straight.model), _params(second.model), strict=True):
         assert torch.equal(a, b)
+
+
+def test_sac_her_reports_the_task_return_which_is_the_goal_return_for_the_target_goal() -> None:
+    trainer = SACTrainer(TASK, dataclasses.replace(SMALL_HER, goal="target"), seed=5, total_steps=1_000)
+    results = [trainer.train_episode(5 + e) for e in range(2)]
+    monitor = trainer._wrapper.env
+    assert isinstance(monitor, Monitor)
+    np.testing.assert_allclose([r.ret for r in results], monitor.get_episode_rewards(), rtol=1e-6)

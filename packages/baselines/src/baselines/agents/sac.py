@@ -48,18 +48,26 @@ class SeededResets(gym.Wrapper):
 
 
 class _EpisodeRecorder(BaseCallback):
-    """Collects the ball positions and success of the running episode, and the Monitor's summary at its end."""
+    """Collects the ball positions, success and task return of the running episode, and the Monitor's summary
+    at its end.
+
+    On the goal-conditioned env the Monitor's return is the *goal's* (HER's training reward); the bench
+    reports the *task's* return for every agent, summed here from each step's info.
+    """
 
     def __init__(self) -> None:
         super().__init__()
         self.positions: list[np.ndarray] = []
         self.success = False
+        self.task_return = 0.0
         self.episode: dict[str, float] | None = None
 
     def _on_step(self) -> bool:
         info = self.locals["infos"][0]
         self.positions.append(np.asarray(info["ball_position"]))
         self.success |= _in_target(info)
+        if "in_target" in info:
+            self.task_return += float(info["in_target"]) + float(info["action_reward"])
         if self.locals["dones"][0]:
             self.episode = info["episode"]  # written by Monitor: r (return), l (length), t
         return True
@@ -123,7 +131,8 @@ class SACTrainer:
         while recorder.episode is None:
             self.model.learn(total_timesteps=1, reset_num_timesteps=False, callback=recorder, progress_bar=False)
         ep = recorder.episode
-        return EpisodeResult(float(ep["r"]), recorder.success, int(ep["l"]), recorder.positions)
+        ret = recorder.task_return if self.her else float(ep["r"])
+        return EpisodeResult(ret, recorder.success, int(ep["l"]), recorder.positions)
 
     def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
         size = self.render_size
