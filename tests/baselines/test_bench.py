@@ -87,6 +87,15 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
     for label in ("active inference", "non-intrinsic MPC", "SAC", "SAC + HER"):
         assert report.count(f"| {label} | 1 |") == 2
     assert report.count("| first success |") == len(TASKS)  # the per-seed tables
+    # What a researcher needs to trust it: commit, versions, every agent's hyperparameters, links to the data.
+    assert "code at commit " in report and "torch 2." in report and "stable_baselines3 2." in report
+    assert "## Settings" in report and report.count(": hyperparameters</summary>") == len(AGENTS)
+    assert '"n_sampled_goal": 4' in report and '"reward_weight"' in report
+    for task in TASKS:
+        for agent in AGENTS:
+            where = f"{task}/{agent}/seed0"
+            assert f"[metrics]({where}/metrics.csv) · [tensorboard]({where}/tensorboard)" in report
+    assert "95 % Student-t interval" in report and "σ = 0.001" in report
     figures = ["eval_return", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
     figures += ["information_gain_first", "saturated_fraction", "value_spread", "model_error_horizon_m"]
     for name in (*figures, *(f"visits_{t}" for t in TASKS)):
@@ -102,6 +111,13 @@ def test_the_visitation_counts_are_the_ball_positions(
         final = np.load(run.folder / "visits" / "episode_000006.npy")
         assert final.sum() == 6 * 30  # one count per env step
         assert (final > 0).mean() == pytest.approx(run.last["coverage"], abs=1e-6)
+
+
+def test_report_only_keeps_the_bench_s_own_title(smoke: tuple[Path, subprocess.CompletedProcess[str], float]) -> None:
+    out, _, _ = smoke
+    result = _bench("--report-only", out=out)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (out / "report.md").read_text().startswith("# Bench report: smoke\n")
 
 
 def test_rerunning_a_finished_bench_skips_every_run(

@@ -20,7 +20,7 @@ def parser() -> argparse.ArgumentParser:
         prog="python -m baselines.bench",
         description="Compare the active-inference agent, the non-intrinsic MPC and SAC on the tilted tasks.",
     )
-    p.add_argument("--preset", default="default", help=f"one of {', '.join(PRESETS)} (default: default)")
+    p.add_argument("--preset", help=f"one of {', '.join(PRESETS)} (default: default)")
     p.add_argument("--out", type=Path, help="the bench folder (default: runs/<preset>); re-use it to resume")
     p.add_argument("--tasks", type=_list, help=f"comma-separated subset of {', '.join(TASKS)}")
     p.add_argument("--agents", type=_list, help=f"comma-separated subset of {', '.join(AGENTS)}")
@@ -54,18 +54,20 @@ def main(argv: list[str] | None = None) -> int:
     p = parser()
     args = p.parse_args(argv)
     try:
-        config = make_bench_config(args.preset, args.overrides)
+        preset = args.preset or "default"
+        config = make_bench_config(preset, args.overrides)
         if args.tasks is not None:
             config.tasks = args.tasks
         if args.agents is not None:
             config.agents = args.agents
         if args.seeds is not None:
             config.seeds = args.seeds
-        out: Path = args.out or Path("runs") / args.preset
+        out: Path = args.out or Path("runs") / preset
         if args.report_only:
             from baselines.bench.report import write_report
 
-            print(write_report(out, title=args.preset))
+            # Without --preset, the title of the bench's own command (a smoke bench stays "smoke").
+            print(write_report(out, title=args.preset or _recorded_preset(out)))
             return 0
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
@@ -85,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         threads=args.threads,
         ray=args.ray,
         progress=not args.no_progress,
-        title=args.preset,
+        title=preset,
         command=command,
     )
     print(f"report: {result.report}")
@@ -93,3 +95,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(result.failed)} run(s) failed: {', '.join(result.failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _recorded_preset(out: Path) -> str:
+    """The ``--preset`` of the command recorded in ``out/command.txt`` (``default`` if it named none)."""
+    recorded = out / "command.txt"
+    if not recorded.exists():
+        return ""
+    words = shlex.split(recorded.read_text())
+    for i, word in enumerate(words):
+        if word == "--preset" and i + 1 < len(words):
+            return words[i + 1]
+        if word.startswith("--preset="):
+            return word.split("=", 1)[1]
+    return "default"

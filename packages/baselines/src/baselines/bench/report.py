@@ -6,8 +6,10 @@ at any time, also of a bench that is still running or was interrupted.
 
 from __future__ import annotations
 
+import json
 import math
 import platform
+import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -18,7 +20,7 @@ import numpy as np
 
 from baselines.bench.executor import available_cores
 from baselines.config import AGENTS, TASKS
-from baselines.runner import read_metrics
+from baselines.runner import TIMING_FIELDS, read_metrics
 
 __all__ = ["RunSummary", "collect", "write_report"]
 
@@ -88,13 +90,36 @@ def collect(bench: Path) -> dict[tuple[str, str], list[RunSummary]]:
     return runs
 
 
+# Two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom (the normal's 1.96 beyond).
+# fmt: off
+_T975 = (
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+    2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+)
+# fmt: on
+
+
+def confidence_interval(values: list[float]) -> tuple[float, float]:
+    """The 95 % Student-t interval of the mean over seeds (NaN for fewer than 2 values)."""
+    n = len(values)
+    if n < 2:
+        return math.nan, math.nan
+    t = _T975[n - 2] if n - 1 <= len(_T975) else 1.96
+    mean, half = float(np.mean(values)), t * float(np.std(values, ddof=1)) / math.sqrt(n)
+    return mean - half, mean + half
+
+
 def _stat(values: list[float], fmt: str, scale: float = 1.0) -> str:
+    """Mean ± std over seeds (ddof = 1), and the 95 % interval of the mean from 3 seeds on."""
     finite = [v * scale for v in values if not math.isnan(v)]
     if not finite:
         return "—"
     text = format(np.mean(finite), fmt)
     if len(finite) > 1:
-        text += " ± " + format(np.std(finite), fmt)
+        text += " ± " + format(np.std(finite, ddof=1), fmt)
+    if len(finite) >= 3:
+        lo, hi = confidence_interval(finite)
+        text += f" [{lo:{fmt}}, {hi:{fmt}}]"
     return text
 
 
@@ -195,15 +220,15 @@ def _curves(
     return drawn
 
 
-def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
+def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: Path | None = None) -> str:
     """Per seed: the first successful episode, and coverage and highest ball at fixed episode counts."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
     marks = [m for m in (40, 100, 200, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
     header = (
         "| agent | seed | episodes | first success | successes | "
         + " | ".join(f"coverage / highest at {m} (% / m)" for m in marks)
-        + " |\n|---|---|---|---|---|"
-        + "---|" * len(marks)
+        + " | files |\n|---|---|---|---|---|"
+        + "---|" * (len(marks) + 1)
         + "\n"
     )
     lines = []
@@ -217,12 +242,14 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
                 for m in marks
             ]
             successes = int(sum(r["success"] > 0 for r in run.rows))
+            where = run.folder.relative_to(bench) if bench is not None else run.folder
+            files = f"[metrics]({where}/metrics.csv) · [tensorboard]({where}/tensorboard)"
             lines.append(
                 f"| {LABELS[agent]} | {run.seed} | {len(run.rows)} | "
                 + ("never" if math.isnan(first) else f"{first:.0f}")
                 + f" | {successes} | "
                 + " | ".join(cells)
-                + " |"
+                + f" | {files} |"
             )
     return header + "\n".join(lines) + "\n"
 
@@ -300,6 +327,68 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
     return True
 
 
+def identical_across_tasks(runs: dict[tuple[str, str], list[RunSummary]]) -> list[str]:
+    """Agents whose runs gave the same metrics (timings aside) on every task, seed by seed."""
+    same = []
+    for agent in AGENTS:
+        groups = [runs.get((task, agent), []) for task in TASKS]
+        if len(groups) < 2 or not all(groups) or len({len(g) for g in groups}) > 1:
+            continue
+
+        def key(run: RunSummary) -> list[list[float | None]]:
+            fields = [k for k in run.rows[0] if k not in TIMING_FIELDS]
+            return [[None if math.isnan(r[k]) else r[k] for k in fields] for r in run.rows]
+
+        if all(key(a) == key(b) for a, *others in zip(*groups, strict=True) for b in others):
+            same.append(agent)
+    return same
+
+
+def _commit() -> str:
+    """The git commit of the code that wrote this report (``-dirty`` with local changes), or ``unknown``."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=here, capture_output=True, text=True, timeout=10)
+        return head.stdout.strip()[:12] + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _versions() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    names = ("tilted-envs", "ai-agent", "baselines", "torch", "gymnasium", "mujoco", "stable_baselines3", "numpy")
+    found = []
+    for name in names:
+        try:
+            found.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            continue
+    return ", ".join(found)
+
+
+def _settings(bench: Path, runs: dict[tuple[str, str], list[RunSummary]]) -> list[str]:
+    """The bench's recorded settings and each agent's resolved hyperparameters (seed 0's config.json)."""
+    lines = ["## Settings", ""]
+    recorded = bench / "bench.json"
+    if recorded.exists():
+        lines += ["<details><summary>bench settings (bench.json)</summary>", "", "```json"]
+        lines += [recorded.read_text().strip(), "```", "", "</details>", ""]
+    shown: set[str] = set()
+    for (_, agent), group in runs.items():
+        config = group[0].folder / "config.json"
+        if agent in shown or not config.exists():
+            continue
+        shown.add(agent)
+        hyper = json.loads(config.read_text()).get("agent_config", {})
+        lines += [f"<details><summary>{LABELS[agent]}: hyperparameters</summary>", "", "```json"]
+        lines += [json.dumps(hyper, indent=2, sort_keys=True), "```", "", "</details>", ""]
+    return lines
+
+
 def write_report(bench: Path, title: str = "", command: str = "", failures: dict[str, str] | None = None) -> Path:
     """Write ``bench/report.md`` and ``bench/figures/*.png``; returns the report's path."""
     import matplotlib
@@ -311,7 +400,8 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [f"# Bench report{': ' + title if title else ''}", ""]
     lines.append(f"Written {now} on {platform.node()} ({platform.processor() or platform.machine()}, ")
-    lines[-1] += f"{available_cores()} cores, Python {platform.python_version()})."
+    lines[-1] += f"{available_cores()} cores, Python {platform.python_version()}), code at commit {_commit()}; "
+    lines[-1] += f"{_versions()}. Each agent's hyperparameters are under *Settings* at the end."
     recorded = bench / "command.txt"
     if not command and recorded.exists():
         command = recorded.read_text().strip()
@@ -323,14 +413,25 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
         "*Final eval return*: the last evaluation episode (information term off / deterministic SAC policy). "
         "*Coverage*: fraction of the 50 × 50 grid over the table's accessible area the ball ever visited in "
         "training. *Max ball height*: the highest ball y (table frame; the target zone spans 0.135–0.185 m). "
-        "*env steps/s*: training env steps over the run's wall time (planning, fitting and evaluations included).",
+        "*env steps/s*: training env steps over the run's wall time (planning, fitting and evaluations included). "
+        "From 3 seeds on, [brackets] give the 95 % Student-t interval of the mean over seeds (rliable's "
+        "bootstrap intervals and IQM, Agarwal et al. 2021, aggregate over many runs and tasks; with 2-3 seeds "
+        "per task a bootstrap over seeds only resamples those few values, so the plain t interval is stated). "
+        "*model_loss* in the metrics is of order 10^6-10^7 because the members' predictive std is fixed at "
+        "σ = 0.001 (normalized units): an error of 0.01 costs 50 nats per dimension.",
         "",
     ]
+    for agent in identical_across_tasks(runs):
+        lines += [
+            f"*{LABELS[agent]}: its runs are identical on both tasks* (same seeds, and the same physics until "
+            "the ball reaches a hole, which it never did): not a bug of the report.",
+            "",
+        ]
     if not runs:
         lines.append("No run has written any metrics yet.")
     for task in TASKS:
         if any(k[0] == task for k in runs):
-            lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs)]
+            lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs, bench)]
     if runs:
         _curves(runs, "eval_return", "evaluation return", figures / "eval_return.png")
         _curves(runs, "coverage", "coverage of the table (%)", figures / "coverage.png", scale=100.0)
@@ -382,6 +483,8 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
             for task, agent, gif in gifs:
                 lines.append(f"| {task} | {LABELS[agent]} | ![{agent}]({gif.relative_to(bench)}) |")
             lines.append("")
+    if runs:
+        lines += _settings(bench, runs)
     if failures:
         lines += ["## Failed runs", ""]
         for name, text in failures.items():
