@@ -287,6 +287,7 @@ def test_agent_load_reads_the_loop_checkpoint_and_the_cli_evaluates_it(tmp_path:
     train = [sys.executable, "-m", "ai_agent", "train", "--env", "Pendulum-v1", "--episodes", "1", "--out", str(out)]
     result = subprocess.run([*train, "--max-episode-steps", "15", *small], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-2000:]
+    assert "(train step 1)" in result.stderr  # the bar moves inside an episode, not only between them
     evaluate = [sys.executable, "-m", "ai_agent", "eval", "--checkpoint", str(out), "--episodes", "2"]
     result = subprocess.run(evaluate, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]

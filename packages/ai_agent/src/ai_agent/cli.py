@@ -6,6 +6,7 @@ import argparse
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -191,7 +192,17 @@ def main(argv: list[str] | None = None) -> int:
 
     from tqdm import tqdm
 
-    bar = tqdm(total=args.episodes, unit="ep", dynamic_ncols=True, desc=f"{args.agent} {args.env}")
+    title = f"{args.agent} {args.env}"
+    bar = tqdm(total=args.episodes, unit="ep", dynamic_ncols=True, desc=title)
+    shown = [0.0]
+
+    def on_step(phase: str, step: int) -> None:
+        # Inside an episode (a planning episode can take minutes): the step, at most twice a second.
+        now = time.monotonic()
+        if step == 1 or now - shown[0] >= 0.5:
+            shown[0] = now
+            bar.set_description(f"{title} ({phase} step {step})", refresh=True)
+
     existing = out / "metrics.csv"
     done = max(0, sum(1 for _ in existing.open()) - 1) if existing.exists() else 0
     bar.update(min(done, args.episodes))
@@ -215,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         max_episode_steps=args.max_episode_steps,
     )
     try:
-        rows = run(run_config, config, progress)
+        rows = run(run_config, config, progress, on_step)
     except (ValueError, TypeError) as e:  # bad spaces or settings, found when the env and agent are built
         bar.close()
         if fresh and out.is_dir() and not (out / "checkpoint.pt").exists():

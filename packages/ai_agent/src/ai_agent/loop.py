@@ -12,6 +12,7 @@ then equal those of an uninterrupted run with the same seed (every episode reset
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import time
@@ -99,9 +100,17 @@ def evaluation_seeds(seed: int, episode: int, count: int) -> list[int]:
     return [seed + EVAL_SEED_OFFSET + episode + 10 * EVAL_SEED_OFFSET * k for k in range(count)]
 
 
-def evaluate(env: gym.Env, agent: Agent, seeds: list[int]) -> tuple[float, float]:
-    """Mean return and success rate of evaluation episodes (information term off) from ``seeds``."""
-    results = [run_episode(env, agent, s, evaluation=True) for s in seeds]
+def evaluate(
+    env: gym.Env, agent: Agent, seeds: list[int], on_step: Callable[[str, int], None] | None = None
+) -> tuple[float, float]:
+    """Mean return and success rate of evaluation episodes (information term off) from ``seeds``.
+
+    ``on_step(phase, step)`` is told of every step (phase ``"eval k/N"``), e.g. for a progress bar.
+    """
+    results = [
+        run_episode(env, agent, s, evaluation=True, on_step=_step_counter(f"eval {k + 1}/{len(seeds)}", on_step))
+        for k, s in enumerate(seeds)
+    ]
     return float(np.mean([r[0] for r in results])), float(np.mean([r[1] for r in results]))
 
 
@@ -131,6 +140,14 @@ def run_episode(
     return total, success, steps, agent.end_episode(evaluation=evaluation)
 
 
+def _step_counter(phase: str, callback: Callable[[str, int], None] | None) -> Callable[[dict[str, Any]], None] | None:
+    """An ``on_step(info)`` for ``run_episode`` that tells ``callback(phase, step)`` the step's number."""
+    if callback is None:
+        return None
+    steps = itertools.count(1)
+    return lambda info: callback(phase, next(steps))
+
+
 def tensorboard_writer(folder: Path) -> Any:
     """A SummaryWriter on ``folder/tensorboard``, or None when tensorboard is not installed."""
     try:
@@ -153,8 +170,13 @@ def run(
     config: RunConfig,
     agent_config: AgentConfig,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    on_step: Callable[[str, int], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Train ``config.episodes`` episodes (resuming from ``config.out`` if it holds a checkpoint)."""
+    """Train ``config.episodes`` episodes (resuming from ``config.out`` if it holds a checkpoint).
+
+    ``progress(row)`` is called after every episode with its metrics row, ``on_step(phase, step)`` at every
+    env step (phase ``"train"`` or ``"eval k/N"``), so a progress bar can move inside long episodes.
+    """
     if config.episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {config.episodes}")
     if config.eval_every < 1:
@@ -189,9 +211,11 @@ def run(
         row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
         if episode >= agent.config.random_episodes and (episode + 1) % config.eval_every == 0:
             seeds = evaluation_seeds(config.seed, episode, config.eval_episodes)
-            eval_return, eval_success = evaluate(env, agent, seeds)
+            eval_return, eval_success = evaluate(env, agent, seeds, on_step)
             row.update(eval_return=eval_return, eval_success=eval_success)
-        ret, success, steps, stats = run_episode(env, agent, config.seed + episode)
+        ret, success, steps, stats = run_episode(
+            env, agent, config.seed + episode, on_step=_step_counter("train", on_step)
+        )
         env_steps += steps
         row.update(
             env_steps=env_steps,
