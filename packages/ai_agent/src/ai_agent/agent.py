@@ -18,6 +18,7 @@ from gymnasium import spaces
 from torch import Tensor
 
 from ai_agent.config import AgentConfig, make_config
+from ai_agent.files import atomic_write
 from ai_agent.models.dynamics import EnsembleDynamics
 from ai_agent.objectives.free_energy import ExpectedFreeEnergy
 from ai_agent.planning.cem import CrossEntropyPlanner
@@ -314,12 +315,8 @@ class Agent:
 
     def save(self, path: str | Path) -> None:
         """Write everything needed to continue exactly where the agent is (atomically)."""
-        path = Path(path)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        torch.save(
-            {"observation_space": self.observation_space, "action_space": self.action_space, **self.state_dict()}, tmp
-        )
-        tmp.replace(path)
+        state = {"observation_space": self.observation_space, "action_space": self.action_space, **self.state_dict()}
+        atomic_write(path, lambda tmp: torch.save(state, tmp))
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None, env: Any = None) -> Agent:

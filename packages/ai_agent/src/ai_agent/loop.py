@@ -27,6 +27,7 @@ import torch
 
 from ai_agent.agent import Agent
 from ai_agent.config import AgentConfig
+from ai_agent.files import atomic_write
 
 __all__ = [
     "DIAGNOSTIC_FIELDS",
@@ -240,9 +241,7 @@ def run(
             "env_steps": env_steps,
             "wall_s": rows[-1]["wall_s"],
         }
-        tmp = checkpoint.with_suffix(".tmp")
-        torch.save(state, tmp)
-        tmp.replace(checkpoint)
+        atomic_write(checkpoint, lambda tmp, state=state: torch.save(state, tmp))
         if progress is not None:
             progress(rows[-1])
     if writer is not None:
@@ -291,13 +290,15 @@ def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def write_metrics(path: Path, rows: list[dict[str, Any]], fields: list[str] = METRIC_FIELDS) -> None:
     """Write ``rows`` as ``metrics.csv`` with columns ``fields``, atomically (floats to 6 digits)."""
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    tmp.replace(path)
+
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields)
+            w.writeheader()
+            for row in rows:
+                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+    atomic_write(path, write)
 
 
 def _jsonable(config: RunConfig) -> dict[str, Any]:

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ai_agent.files import atomic_write, atomic_write_text
 from ai_agent.loop import (
     DIAGNOSTIC_FIELDS,
     evaluation_seeds,
@@ -169,9 +170,8 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
         log_scalars(writer, rows[-1], episode)
         if episode + 1 in snapshots:
-            tmp = folder / "visits" / f"episode_{episode + 1:06d}.tmp.npy"
-            np.save(tmp, grid.counts)
-            tmp.replace(folder / "visits" / f"episode_{episode + 1:06d}.npy")
+            snapshot = folder / "visits" / f"episode_{episode + 1:06d}.npy"
+            atomic_write(snapshot, lambda tmp, counts=grid.counts: np.save(tmp, counts))
         if (episode + 1) % config.checkpoint_every == 0 or episode + 1 == episodes:
             write_metrics(folder / "metrics.csv", rows, METRIC_FIELDS)
             state = {
@@ -195,9 +195,8 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         from tilted_envs.demo import save_gif
 
         result = trainer.evaluate(job.seed + 2_000_000, render=True)
-        tmp = folder / "eval.tmp.gif"
-        save_gif(result.frames, tmp, fps=4)
-        tmp.replace(folder / "eval.gif")
+        frames = result.frames
+        atomic_write(folder / "eval.gif", lambda tmp: save_gif(frames, tmp, fps=4))
         summary["gif_return"], summary["gif_success"] = result.ret, result.success
     trainer.close()
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
@@ -228,6 +227,4 @@ def _save_checkpoint(folder: Path, trainer: Any, state: dict[str, Any]) -> None:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data))
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(data))

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ai_agent.files import atomic_write_text
 from baselines.bench.executor import available_cores, execute
 from baselines.bench.report import write_report
 from baselines.config import BenchConfig, validate
@@ -70,13 +71,9 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
             )
         added = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in record}
         if added:
-            tmp = recorded.with_suffix(".tmp")
-            tmp.write_text(json.dumps({**record, **added}, indent=2, sort_keys=True))
-            tmp.replace(recorded)
+            atomic_write_text(recorded, json.dumps({**record, **added}, indent=2, sort_keys=True))
     else:
-        tmp = recorded.with_suffix(".tmp")
-        tmp.write_text(json.dumps(config.to_dict(), indent=2, sort_keys=True))
-        tmp.replace(recorded)
+        atomic_write_text(recorded, json.dumps(config.to_dict(), indent=2, sort_keys=True))
 
 
 def make_jobs(config: BenchConfig, out: Path, threads: int) -> list[Job]:

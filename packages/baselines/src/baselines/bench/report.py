@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ai_agent.files import atomic_write_text
 from baselines.bench.executor import available_cores
 from baselines.config import AGENTS, TASKS
 from baselines.runner import TIMING_FIELDS, read_metrics
@@ -490,7 +491,5 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
         for name, text in failures.items():
             lines += [f"### {name}", "", "```", text.rstrip()[-3000:], "```", ""]
     path = bench / "report.md"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    atomic_write_text(path, "\n".join(lines) + "\n")
     return path

@@ -1,0 +1,47 @@
+"""Files written all or nothing, so that a run killed at any moment leaves the old file or the new one.
+
+One helper for every file the packages write while a run may be interrupted (checkpoints, metrics, progress,
+visitation maps, GIFs, reports). It lives in ``ai_agent`` because both the loop and the bench (``baselines``
+depends on ``ai_agent``, never the reverse) need it; the env package writes nothing during training.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+__all__ = ["atomic_write", "atomic_write_text"]
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> None:
+    """Write ``path`` all or nothing: ``write(tmp)`` fills a temporary file beside it, which is flushed to
+    disk (fsync) and renamed over ``path``; the directory entry is synced too.
+
+    The temporary name keeps the suffix (``metrics.tmp.csv``), so writers that choose the format by the
+    suffix (``np.save``, Pillow) work. If ``write`` raises, the temporary file is removed and ``path`` is
+    untouched.
+    """
+    path = Path(path)
+    tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    with contextlib.suppress(OSError):  # not every file system lets a directory be opened and synced
+        directory = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(directory)
+        finally:
+            os.close(directory)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """``atomic_write`` of a text file (UTF-8)."""
+    atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))

@@ -1,0 +1,39 @@
+"""The one atomic-write helper: all or nothing, suffix kept, nothing left behind on failure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ai_agent.files import atomic_write, atomic_write_text
+
+
+def test_a_write_replaces_the_file_and_leaves_no_temporary(tmp_path: Path) -> None:
+    target = tmp_path / "metrics.csv"
+    atomic_write_text(target, "old\n")
+    atomic_write_text(target, "new\n")
+    assert target.read_text() == "new\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.csv"]
+
+
+def test_writers_that_pick_the_format_by_suffix_work(tmp_path: Path) -> None:
+    target = tmp_path / "episode_000010.npy"
+    atomic_write(target, lambda tmp: np.save(tmp, np.arange(3)))  # np.save would add .npy to a name without it
+    assert np.array_equal(np.load(target), np.arange(3))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_000010.npy"]
+
+
+def test_a_failing_writer_leaves_the_old_file_untouched(tmp_path: Path) -> None:
+    target = tmp_path / "checkpoint.pt"
+    atomic_write_text(target, "complete")
+
+    def half_then_fail(tmp: Path) -> None:
+        tmp.write_text("half")
+        raise RuntimeError("killed mid-write")
+
+    with pytest.raises(RuntimeError, match="killed mid-write"):
+        atomic_write(target, half_then_fail)
+    assert target.read_text() == "complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.pt"]
