@@ -46,7 +46,7 @@ class Agent:
     """
 
     def __init__(
-        self, observation_space: spaces.Space, action_space: spaces.Space, config: AgentConfig | str = "fast"
+        self, observation_space: spaces.Space[Any], action_space: spaces.Space[Any], config: AgentConfig | str = "fast"
     ) -> None:
         obs_space = _check_box(observation_space, "observation_space")
         act_space = _check_box(action_space, "action_space")
@@ -76,7 +76,7 @@ class Agent:
         self.objective = ExpectedFreeEnergy(self.dynamics, c.objective, low, high)
         self.buffer = ReplayBuffer()
         self.episodes_seen = 0
-        self._current: dict[str, list[np.ndarray]] = {"obs": [], "act": [], "rew": []}
+        self._current: dict[str, list[Any]] = {"obs": [], "act": [], "rew": []}
         self._planning_time = 0.0
         self._planning_steps = 0
         self._last_info: dict[str, float] = {}
@@ -133,7 +133,8 @@ class Agent:
         self._planning_time += time.perf_counter() - start
         self._planning_steps += 1
         self._last_info = info
-        return np.clip(first, low, high).astype(np.float32)
+        action: np.ndarray = np.clip(first, low, high).astype(np.float32)
+        return action
 
     def observe(
         self,
@@ -158,7 +159,10 @@ class Agent:
         if self.config.objective.intrinsic and self.config.objective.posterior and not self.exploring_randomly:
             d = self.dynamics
             with torch.no_grad():
-                t = lambda x: torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device)  # noqa: E731
+
+                def t(x: Any) -> Tensor:
+                    return torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device)
+
                 self.objective.observe(
                     d.normalize_obs(t(observation)),
                     d.normalize_action(t(action)),
@@ -250,7 +254,10 @@ class Agent:
         the error is that of the members' mean at the last step.
         """
         d = self.dynamics
-        t = lambda x: torch.as_tensor(x, dtype=torch.float32, device=self.device)  # noqa: E731
+
+        def t(x: np.ndarray) -> Tensor:
+            return torch.as_tensor(x, dtype=torch.float32, device=self.device)
+
         obs, act = d.normalize_obs(t(episode.observations)), d.normalize_action(t(episode.actions))
         std = d.obs_std
 

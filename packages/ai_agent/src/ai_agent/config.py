@@ -11,7 +11,7 @@ import json
 import types
 import typing
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 __all__ = [
     "PRESETS",
@@ -186,7 +186,11 @@ def make_config(preset: str = "paper", overrides: list[str] | None = None) -> Ag
     return config
 
 
-def apply_overrides(config: AgentConfig, overrides: list[str]) -> AgentConfig:
+_Config = TypeVar("_Config")
+"""Any config dataclass (the agent's, the bench's): overrides apply to the fields of nested dataclasses."""
+
+
+def apply_overrides(config: _Config, overrides: list[str]) -> _Config:
     for item in overrides:
         if "=" not in item:
             raise ValueError(f"override {item!r} must look like key=value, e.g. planner.iterations=6")

@@ -12,6 +12,7 @@ then equal those of an uninterrupted run with the same seed (every episode reset
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
 import json
 import math
@@ -241,7 +242,7 @@ def run(
             "env_steps": env_steps,
             "wall_s": rows[-1]["wall_s"],
         }
-        atomic_write(checkpoint, lambda tmp, state=state: torch.save(state, tmp))
+        atomic_write(checkpoint, functools.partial(torch.save, state))
         if progress is not None:
             progress(rows[-1])
     if writer is not None:

@@ -11,6 +11,7 @@ averaged over the batch and the members. With L = 1 it is the plain one-step NLL
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -88,11 +89,11 @@ class ReplayBuffer:
         valid = np.stack(mask)
         return np.stack(obs), np.stack(act), np.stack(rew), None if valid.all() else valid.astype(np.float32)
 
-    def state_dict(self) -> dict[str, object]:
+    def state_dict(self) -> dict[str, Any]:
         return {"episodes": [(e.observations, e.actions, e.rewards) for e in self.episodes]}
 
-    def load_state_dict(self, state: dict[str, object]) -> None:
-        self.episodes = [Episode(o, a, r) for o, a, r in state["episodes"]]  # type: ignore[union-attr]
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.episodes = [Episode(o, a, r) for o, a, r in state["episodes"]]
 
 
 def multi_step_loss(

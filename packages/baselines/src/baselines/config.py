@@ -121,11 +121,16 @@ class BenchConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> BenchConfig:
         data = dict(data)
-        sac = SACConfig(**{k: tuple(v) if k == "net_arch" else v for k, v in data.pop("sac").items()})
+        sac = SACConfig(**sac_fields(data.pop("sac")))
         # A bench recorded before sac-her existed has no section for it: the defaults.
-        her = HERConfig(**{k: tuple(v) if k == "net_arch" else v for k, v in data.pop("sac_her", {}).items()})
+        her = HERConfig(**sac_fields(data.pop("sac_her", {})))
         data["tasks"], data["agents"] = tuple(data["tasks"]), tuple(data["agents"])
         return cls(**data, sac=sac, sac_her=her)
+
+
+def sac_fields(data: dict[str, Any]) -> dict[str, Any]:
+    """A SAC section read back from JSON: ``net_arch`` as the tuple it was (JSON writes lists)."""
+    return {k: tuple(v) if k == "net_arch" else v for k, v in data.items()}
 
 
 def _smoke() -> BenchConfig:
@@ -216,7 +221,7 @@ def make_bench_config(preset: str = "default", overrides: list[str] | None = Non
         if key in ("tasks", "agents", "agent"):
             raise ValueError(f"{key} is set with --{key if key != 'agent' else 'set agent.KEY=VALUE'}, not --set")
         try:
-            apply_overrides(config, [item])  # type: ignore[arg-type]
+            apply_overrides(config, [item])
         except ValueError as e:
             if "unknown config key" in str(e):
                 allowed = [k for k in all_keys(config) if k not in ("tasks", "agents", "agent")]
@@ -238,8 +243,16 @@ def validate(config: BenchConfig) -> None:
             raise ValueError(f"unknown agent {agent!r}; allowed: {', '.join(AGENTS)}")
     if not config.tasks or not config.agents:
         raise ValueError("a bench needs at least one task and one agent")
-    positive = ("seeds", "episodes", "maze_episodes", "sac_episode_factor", "eval_every", "eval_episodes")
-    positive += ("snapshots", "grid")
+    positive: tuple[str, ...] = (
+        "seeds",
+        "episodes",
+        "maze_episodes",
+        "sac_episode_factor",
+        "eval_every",
+        "eval_episodes",
+    )
+    positive += ("snapshots",)
+    positive += ("grid",)
     for name in (*positive, "checkpoint_every"):
         if getattr(config, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(config, name)}")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -42,12 +44,12 @@ class VisitationGrid:
         """Fraction of the cells ever visited."""
         return float((self.counts > 0).mean())
 
-    def state_dict(self) -> dict[str, object]:
+    def state_dict(self) -> dict[str, Any]:
         return {"counts": self.counts.copy(), "max_height": self.max_height, "half_extents": self.half_extents}
 
-    def load_state_dict(self, state: dict[str, object]) -> None:
+    def load_state_dict(self, state: dict[str, Any]) -> None:
         counts = np.asarray(state["counts"])
         if counts.shape != self.counts.shape:
             raise ValueError(f"visitation counts of shape {counts.shape} do not fit a {self.counts.shape} grid")
         self.counts = counts.astype(np.int64).copy()
-        self.max_height = float(state["max_height"])  # type: ignore[arg-type]
+        self.max_height = float(state["max_height"])

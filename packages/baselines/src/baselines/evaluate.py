@@ -30,7 +30,7 @@ def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
 
     import tilted_envs  # noqa: F401  (registers the tasks)
     from ai_agent.config import AgentConfig
-    from baselines.config import SAC_AGENTS, HERConfig, SACConfig
+    from baselines.config import SAC_AGENTS, HERConfig, SACConfig, sac_fields
 
     config_path = run_folder / "config.json"
     if not config_path.exists():
@@ -44,7 +44,7 @@ def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
     if agent in SAC_AGENTS:
         from baselines.agents.sac import SACTrainer
 
-        own = {k: tuple(v) if k == "net_arch" else v for k, v in config["agent_config"].items()}
+        own = sac_fields(config["agent_config"])
         sac_config = HERConfig(**own) if agent == "sac-her" else SACConfig(**own)
         steps = config["episodes"] * (gym.spec(task).max_episode_steps or 1000)
         trainer: Any = SACTrainer(task, sac_config, config["seed"], total_steps=steps, render_size=render_size)
@@ -75,7 +75,7 @@ def evaluate_run(
     returns, successes = [], []
     for k in range(episodes):
         result = trainer.evaluate(seed + k, render=record is not None and k == 0)
-        if result.frames:
+        if record is not None and result.frames:
             from tilted_envs.demo import save_gif
 
             save_gif(result.frames, record, fps=4)

@@ -20,6 +20,7 @@ success rate.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -171,7 +172,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         log_scalars(writer, rows[-1], episode)
         if episode + 1 in snapshots:
             snapshot = folder / "visits" / f"episode_{episode + 1:06d}.npy"
-            atomic_write(snapshot, lambda tmp, counts=grid.counts: np.save(tmp, counts))
+            atomic_write(snapshot, functools.partial(_save_npy, counts=grid.counts))
         if (episode + 1) % config.checkpoint_every == 0 or episode + 1 == episodes:
             write_metrics(folder / "metrics.csv", rows, METRIC_FIELDS)
             state = {
@@ -224,6 +225,10 @@ def _save_checkpoint(folder: Path, trainer: Any, state: dict[str, Any]) -> None:
         final.rename(old)
     tmp.rename(final)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def _save_npy(path: Path, counts: np.ndarray) -> None:
+    np.save(path, counts)
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:

@@ -42,14 +42,14 @@ def run_episode(env: gym.Env, policy: Any, seed: int) -> tuple[list[np.ndarray],
     if hasattr(policy, "reset"):
         policy.reset()
     if env.render_mode == "rgb_array":
-        frames.append(env.render())
+        frames.append(np.asarray(env.render()))
     total, success = 0.0, False
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         total += float(reward)
         success |= bool(info["is_success"])
         if env.render_mode == "rgb_array":
-            frames.append(env.render())
+            frames.append(np.asarray(env.render()))
         if terminated or truncated:
             return frames, total, success
 

@@ -90,14 +90,17 @@ class TiltedPushingGoalEnv(TiltedPushingEnv):
         self._desired_goal = self._target_center.copy()
 
     # ------------------------------------------------------------------ Gymnasium API
-    def step(self, action: NDArray[np.floating]) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+    # The goal-conditioned observation is a dict (Gymnasium-Robotics' convention), not the base task's array.
+    def step(  # type: ignore[override]
+        self, action: NDArray[np.floating]
+    ) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         observation, _, terminated, truncated, info = super().step(action)
         info = self._goal_info(info, action)
         achieved = info["ball_position"].astype(np.float64)
         reward = float(self.compute_reward(achieved, self._desired_goal, info))
         return self._goal_observation(observation, achieved), reward, terminated, truncated, info
 
-    def reset(
+    def reset(  # type: ignore[override]  # a dict observation, as in step
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
         options = dict(options or {})

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from itertools import pairwise
+from typing import Any
 
 __all__ = ["MAZE_HOLES_NORMALIZED", "Rect", "TableLayout", "maze_layout", "plain_layout"]
 
@@ -197,14 +198,14 @@ def _surface_boxes(inner: Rect, holes: tuple[Rect, ...]) -> tuple[Rect, ...]:
     return tuple(Rect(x0, x1, y0, y1) for y0, y1, runs in rows for x0, x1 in runs)
 
 
-def plain_layout(**kwargs: object) -> TableLayout:
-    """The TiltedPushing table: no holes."""
-    return TableLayout(**kwargs)  # type: ignore[arg-type]
+def plain_layout(**kwargs: Any) -> TableLayout:
+    """The TiltedPushing table: no holes (``kwargs``: any other ``TableLayout`` field)."""
+    return TableLayout(**kwargs)
 
 
-def maze_layout(**kwargs: object) -> TableLayout:
+def maze_layout(**kwargs: Any) -> TableLayout:
     """The TiltedPushingMaze table: the original's five holes, scaled to the accessible area."""
-    base = TableLayout(**kwargs)  # type: ignore[arg-type]
+    base = TableLayout(**kwargs)
     hx, hy = base.accessible_half_extents
     holes = tuple(Rect(x0 * hx, x1 * hx, y0 * hy, y1 * hy) for x0, x1, y0, y1 in MAZE_HOLES_NORMALIZED)
-    return TableLayout(**{**kwargs, "holes": holes})  # type: ignore[arg-type]
+    return TableLayout(**{**kwargs, "holes": holes})

@@ -37,7 +37,7 @@ class ScriptedPusher:
     def __init__(
         self,
         env: TiltedPushingEnv,
-        goal: Sequence[float] | None = None,
+        goal: Sequence[float] | NDArray[np.floating] | None = None,
         climb_speed: float = 0.08,
         yaw_gain: float = 5.0,
         yaw_damping: float = 3.0,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from importlib import resources
 from string import Template
-from typing import Any, ClassVar
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -147,7 +147,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
     - v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # An annotated dict, not a ClassVar: Gymnasium's Env declares metadata as an instance attribute.
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"],
         "render_fps": 4,
     }
@@ -449,7 +450,11 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         return self.action_space
 
     # ------------------------------------------------------------------ Gymnasium API
-    def step(self, action: NDArray[np.floating]) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+    # MujocoEnv annotates observations as float64 and rewards as np.float64; ours are float32 (the observation
+    # space's dtype) and a Python float, as Gymnasium's Env allows.
+    def step(  # type: ignore[override]
+        self, action: NDArray[np.floating]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self._action_scale.shape:
             raise ValueError(f"action must have shape {self._action_scale.shape}, got {a.shape}")
@@ -472,10 +477,10 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         reward = float(info["is_success"]) + self.action_reward(a)
         terminated = self.terminate_when_trapped and info.get("trapped", False)
         if self.render_mode == "human":
-            self.render()
+            self.render()  # type: ignore[no-untyped-call]  # MujocoEnv.render has no annotations
         return observation, reward, terminated, False, info
 
-    def reset_model(self) -> NDArray[np.float32]:
+    def reset_model(self) -> NDArray[np.float32]:  # type: ignore[override]  # float32, as in step
         options = self._reset_options or {}
         unknown = set(options) - {"ball_position", "finger_position"}
         if unknown:
@@ -500,7 +505,7 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         qpos[self._finger_qpos[1]] = finger[1]
         if self.finger_rotation:
             qpos[self._finger_qpos[2]] = 0.0
-        self.set_state(qpos, qvel)
+        self.set_state(qpos, qvel)  # type: ignore[no-untyped-call]  # MujocoEnv.set_state has no annotations
         observation, self._reset_info = self._observe()
         return observation
 
@@ -509,7 +514,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         self._reset_options = options
         try:
-            return super().reset(seed=seed, options=options)
+            observation, info = super().reset(seed=seed, options=options)
+            return observation.astype(np.float32, copy=False), info
         finally:
             self._reset_options = None
 
@@ -525,7 +531,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         info: dict[str, Any] = {"is_success": x0 <= bx <= x1 and y0 <= by <= y1, "ball_position": np.array((bx, by))}
         if self._has_holes:
             info["trapped"] = bz < self._trap_depth
-        return state[: self._obs_dim].astype(np.float32), info
+        observation: NDArray[np.float32] = state[: self._obs_dim].astype(np.float32)
+        return observation, info
 
     def _get_reset_info(self) -> dict[str, Any]:
         assert self._reset_info is not None
@@ -540,18 +547,18 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
     def ball_position_3d(self) -> NDArray[np.float64]:
         """The ball centre in the table frame (m)."""
         p = self.data.qpos[self._ball_qpos : self._ball_qpos + 3]
-        return self._table_rot.T @ (p - self._table_pos)
+        return np.asarray(self._table_rot.T @ (p - self._table_pos), dtype=np.float64)
 
     def table_to_world(self, points: Any) -> NDArray[np.float64]:
         """Table-frame points ``[..., 3]`` (m) in the world frame, e.g. to draw markers over a rendering."""
         p = np.asarray(points, dtype=np.float64)
         if p.shape[-1:] != (3,):
             raise ValueError(f"points must have shape [..., 3] (table-frame x, y, z), got {p.shape}")
-        return self._table_pos + p @ self._table_rot.T
+        return np.asarray(self._table_pos + p @ self._table_rot.T, dtype=np.float64)
 
     def ball_velocity_3d(self) -> NDArray[np.float64]:
         """The ball's linear velocity in the table frame (m/s)."""
-        return self._table_rot.T @ self.data.qvel[self._ball_qvel : self._ball_qvel + 3]
+        return np.asarray(self._table_rot.T @ self.data.qvel[self._ball_qvel : self._ball_qvel + 3], dtype=np.float64)
 
     def finger_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The finger's (x, y[, yaw]) and its velocity, in table frame units (m, rad)."""

@@ -67,19 +67,31 @@ class EnsembleDynamics(nn.Module):
     name says ``raw``.
     """
 
+    # Buffers (register_buffer), declared so that type checkers see tensors.
+    obs_mean: Tensor
+    obs_std: Tensor
+    action_mean: Tensor
+    action_std: Tensor
+    reward_mean: Tensor
+    reward_std: Tensor
+    state_low: Tensor
+    state_high: Tensor
+
     def __init__(self, obs_size: int, action_size: int, config: ModelConfig) -> None:
         super().__init__()
         if config.members < 1:
             raise ValueError(f"model.members must be >= 1, got {config.members}")
         self.obs_size, self.action_size, self.members = obs_size, action_size, config.members
         self.config = config
-        std = dict(fixed_std=config.fixed_std, min_std=config.min_std, max_std=config.max_std)
+        inputs = obs_size + action_size
         self.transition = EnsembleMLP(
-            config.members, obs_size + action_size, obs_size, config.dynamics_hidden, config.activation, **std
-        )
+            config.members, inputs, obs_size, config.dynamics_hidden, config.activation,
+            fixed_std=config.fixed_std, min_std=config.min_std, max_std=config.max_std,
+        )  # fmt: skip
         self.reward = EnsembleMLP(
-            config.members, obs_size + action_size, 1, config.reward_hidden, config.activation, **std
-        )
+            config.members, inputs, 1, config.reward_hidden, config.activation,
+            fixed_std=config.fixed_std, min_std=config.min_std, max_std=config.max_std,
+        )  # fmt: skip
         self.obs_norm = RunningNormalizer(obs_size, config.obs_min_std)
         self.action_norm = RunningNormalizer(action_size, config.action_min_std)
         self.reward_norm = RunningNormalizer(1, config.reward_min_std)
@@ -134,7 +146,8 @@ class EnsembleDynamics(nn.Module):
 
     def predict_reward(self, next_state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         """Reward mean and std for ``[E or 1, B, S]``, ``[E or 1, B, A]`` -> ``[E, B, 1]`` each."""
-        return self.reward(_cat_members(next_state, action))
+        mean_std: tuple[Tensor, Tensor] = self.reward(_cat_members(next_state, action))
+        return mean_std
 
     def imagine(self, state: Tensor, actions: Tensor, generator: torch.Generator | None = None) -> Rollout:
         """Roll every candidate out with every member, each member on its own sampled trajectory.

@@ -7,6 +7,8 @@ dimension, which bound imagined states.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 from numpy.typing import ArrayLike
@@ -75,7 +77,7 @@ class RunningNormalizer:
         mean, std = self._stats(x)
         return x * std + mean
 
-    def state_dict(self) -> dict[str, object]:
+    def state_dict(self) -> dict[str, Any]:
         return {
             "count": self.count,
             "mean": self.mean.copy(),
@@ -85,8 +87,8 @@ class RunningNormalizer:
             "min_std": self.min_std,
         }
 
-    def load_state_dict(self, state: dict[str, object]) -> None:
-        self.count = int(state["count"])  # type: ignore[arg-type]
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.count = int(state["count"])
         for key in ("mean", "m2", "low", "high"):
             setattr(self, key, np.array(state[key], dtype=np.float64))
-        self.min_std = float(state["min_std"])  # type: ignore[arg-type]
+        self.min_std = float(state["min_std"])

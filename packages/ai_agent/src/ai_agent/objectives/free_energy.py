@@ -210,7 +210,8 @@ class ExpectedFreeEnergy:
                 mean, std = mean[..., :-1], std[..., :-1]
             cap = kl_cap(std, clamp)
             distance: Distance = "bhattacharyya" if c.estimator == "pairwise_bhattacharyya" else "kl"
-            out["saturated_fraction"] = capped_fraction(mean, std, cap.mean(dim=0), distance)  # type: ignore[union-attr]
+            cap_mean = cap.mean(dim=0) if isinstance(cap, Tensor) else cap  # a Tensor here: std is per entry
+            out["saturated_fraction"] = capped_fraction(mean, std, cap_mean, distance)
         return out
 
     def _extrinsic(self, reward_mean: Tensor) -> Tensor:

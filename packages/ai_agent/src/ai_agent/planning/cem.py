@@ -10,6 +10,7 @@ previous plan, momentum, keeping elites and colored-noise sampling (iCEM, Pinner
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -34,7 +35,7 @@ def colored_noise(
     scale = freqs ** (-beta / 2.0)
     spectrum = torch.randn(n, actions, freqs.numel(), 2, generator=generator, device=device)
     spectrum = torch.view_as_complex(spectrum) * scale
-    noise = torch.fft.irfft(spectrum, n=horizon, dim=-1)  # [N, A, H]
+    noise: Tensor = torch.fft.irfft(spectrum, n=horizon, dim=-1)  # [N, A, H]
     noise = noise / noise.std(dim=(0, 2), keepdim=True).clamp_min(1e-8)
     return noise.transpose(1, 2).contiguous()
 
@@ -61,7 +62,7 @@ class PlanCache:
         index = torch.topk(distances, min(k, self.size), largest=False).indices
         return self.means[index], self.stds[index]
 
-    def state_dict(self) -> dict[str, object]:
+    def state_dict(self) -> dict[str, Any]:
         return {
             "states": self.states[: self.size].clone(),
             "means": self.means[: self.size].clone(),
@@ -69,12 +70,11 @@ class PlanCache:
             "next": self._next,
         }
 
-    def load_state_dict(self, state: dict[str, object]) -> None:
+    def load_state_dict(self, state: dict[str, Any]) -> None:
         states = state["states"]
-        assert isinstance(states, Tensor)
         n = states.shape[0]
-        self.states[:n], self.means[:n], self.stds[:n] = states, state["means"], state["stds"]  # type: ignore[assignment]
-        self.size, self._next = n, int(state["next"])  # type: ignore[arg-type]
+        self.states[:n], self.means[:n], self.stds[:n] = states, state["means"], state["stds"]
+        self.size, self._next = n, int(state["next"])
 
 
 class CrossEntropyPlanner:

@@ -13,6 +13,7 @@ from ai_agent.config import AgentConfig
 from ai_agent.loop import DIAGNOSTIC_FIELDS, run_episode
 from baselines.agents.base import EpisodeResult
 from baselines.imagined import add_imagined_markers
+from tilted_envs import TiltedPushingEnv
 
 __all__ = ["MPCTrainer"]
 
@@ -38,7 +39,7 @@ class MPCTrainer:
         mse = self.agent.last_prediction_mse
         if mse:
             # Observation rows 0 and 1 are the ball's table-frame x and y divided by the accessible half-extents.
-            scale = np.asarray(self.env.unwrapped.layout.accessible_half_extents, dtype=np.float64)  # type: ignore[attr-defined]
+            scale = np.asarray(_tilted(self.env).layout.accessible_half_extents, dtype=np.float64)
             for key, name in (("one_step", "model_error_1step_m"), ("horizon", "model_error_horizon_m")):
                 kept[name] = float(np.sqrt(np.sum(mse[key][:2] * scale**2)))
         return EpisodeResult(ret, success, steps, positions, kept)
@@ -53,7 +54,7 @@ class MPCTrainer:
             if render:
                 # Each frame: the plan that chose this step's action as each member imagines it, the real path.
                 add_imagined_markers(env, self.agent, positions)
-                frames.append(env.render())
+                frames.append(np.asarray(env.render()))
 
         ret, success, steps, stats = run_episode(env, self.agent, seed, evaluation=True, on_step=on_step)
         if render:
@@ -72,3 +73,11 @@ class MPCTrainer:
 
     def close(self) -> None:
         self.env.close()
+
+
+def _tilted(env: gym.Env) -> TiltedPushingEnv:
+    """The tilted task under the env's wrappers (the bench's MPC trainer records ball positions in metres)."""
+    base = env.unwrapped
+    if not isinstance(base, TiltedPushingEnv):
+        raise TypeError(f"the bench's MPC trainer runs the tilted tasks, got {type(base).__name__}")
+    return base

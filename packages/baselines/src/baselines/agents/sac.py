@@ -41,7 +41,7 @@ class SeededResets(gym.Wrapper):
         super().__init__(env)
         self.base_seed, self.resets = seed, 0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         seed = self.base_seed + self.resets
         self.resets += 1
         return self.env.reset(seed=seed, options=options)
@@ -148,7 +148,7 @@ class SACTrainer:
             success |= _in_target(info)
             positions.append(np.asarray(info["ball_position"]))
             if render:
-                frames.append(env.render())
+                frames.append(np.asarray(env.render()))
             steps += 1
             done = terminated or truncated
         if render:
@@ -178,7 +178,7 @@ class SACTrainer:
         self.model.set_logger(configure(None, []))
         # Recreate the observation the interrupted run had after its last auto-reset (same seed).
         self._wrapper.resets = state["resets"] - 1
-        self.model._last_obs = self.vec_env.reset()
+        self.model._last_obs = self.vec_env.reset()  # type: ignore[assignment]  # SB3 annotates it narrower than VecEnv.reset's return
         self.model._last_episode_starts = np.ones((1,), dtype=bool)
         # SAC.load reseeds everything; put back the generators' states at checkpoint time.
         torch.set_rng_state(state["torch_rng"])

@@ -7,6 +7,7 @@ jobs report their current episode through ``progress.json`` in their run folders
 
 from __future__ import annotations
 
+import functools
 import json
 import multiprocessing
 import os
@@ -168,4 +169,4 @@ def _ray_jobs(
             tick()
             for ref in finished:
                 job = pending.pop(ref)
-                yield job, _result(job, lambda ref=ref: ray.get(ref))
+                yield job, _result(job, functools.partial(ray.get, ref))

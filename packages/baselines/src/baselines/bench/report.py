@@ -262,7 +262,7 @@ def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[f
     import tilted_envs  # noqa: F401
 
     env = gym.make(task)
-    layout = env.unwrapped.layout
+    layout = getattr(env.unwrapped, "layout")  # noqa: B009  (a TiltedPushingEnv: Env does not declare it)
     env.close()
     hx, hy = layout.accessible_half_extents
 
