@@ -12,7 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 
-from ai_agent.config import PRESETS, make_config
+from ai_agent.config import PRESETS, describe_keys, make_config
 from ai_agent.loop import RunConfig, run
 
 AGENTS = ("ai", "non-intrinsic")
@@ -33,7 +33,14 @@ def _positive_int(text: str) -> int:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ai_agent", description="Active-inference MPC agent")
     sub = parser.add_subparsers(dest="command", required=True)
-    train = sub.add_parser("train", help="train an agent on a Gymnasium env (resumes if --out has a checkpoint)")
+    epilog = f"--set keys (the {DEFAULT_PRESET!r} preset's values; docs/agent.md explains them):\n"
+    epilog += "\n".join(describe_keys(make_config(DEFAULT_PRESET)))
+    train = sub.add_parser(
+        "train",
+        help="train an agent on a Gymnasium env (resumes if --out has a checkpoint)",
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     train.add_argument("--env", required=True, help="any registered id with Box spaces, e.g. Pendulum-v1")
     train.add_argument("--episodes", type=_positive_int, default=15)
     train.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help="default: %(default)s")

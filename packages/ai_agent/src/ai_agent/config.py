@@ -7,6 +7,7 @@ Every field has a default that works; ``paper`` is the original's hyperparameter
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import types
 import typing
@@ -21,6 +22,8 @@ __all__ = [
     "PlannerConfig",
     "TrainingConfig",
     "apply_overrides",
+    "describe_keys",
+    "field_docs",
     "make_config",
 ]
 
@@ -36,13 +39,19 @@ class ModelConfig:
     reward_hidden: tuple[int, ...] = (32,)
     """Hidden widths of the reward MLP on (next state, action)."""
     activation: str = "leaky_relu"
+    """Hidden-layer activation, any function of ``torch.nn.functional`` by name."""
     fixed_std: float | None = 1e-3
     """Constant predictive std in normalized units (the original's 0.001); None learns a bounded std."""
     min_std: float = 1e-3
+    """Lower bound of a learned std (``fixed_std=None``), normalized units."""
     max_std: float = 1.0
+    """Upper bound of a learned std (``fixed_std=None``), normalized units."""
     obs_min_std: float = 0.01
+    """Floor of the observation normalizer's std (raw units), so a constant dimension is not blown up."""
     action_min_std: float = 0.01
+    """Floor of the action normalizer's std (raw units)."""
     reward_min_std: float = 0.1
+    """Floor of the reward normalizer's std (raw units): the sparse reward is 0 until the first success."""
 
 
 @dataclass
@@ -50,6 +59,7 @@ class TrainingConfig:
     """Model fitting after every episode."""
 
     learning_rate: float = 1e-3
+    """Adam's step size."""
     batch_episodes: int = 32
     """Episodes (windows) per gradient step, drawn without replacement."""
     window: int = 30
@@ -57,6 +67,7 @@ class TrainingConfig:
     max_steps: int = 600
     """Gradient steps per episode: min(max_steps, steps_per_stored_episode * stored episodes)."""
     steps_per_stored_episode: int = 30
+    """Gradient steps per stored episode, until ``max_steps`` (fitting grows with the data, then levels off)."""
     multi_step: int = 20
     """Levels L of the multi-step loss (1 = plain one-step NLL)."""
     bootstrap: bool = False
@@ -68,11 +79,17 @@ class PlannerConfig:
     """Cross-entropy method over action sequences in the [-1, 1]-scaled action space."""
 
     horizon: int = 20
+    """Planned steps H (5 s at 4 Hz on the tilted tasks)."""
     candidates: int = 500
+    """Action sequences sampled per CEM iteration (the first; see ``population_decay``)."""
     elites: int = 20
+    """Best candidates whose mean and std become the next sampling distribution."""
     iterations: int = 12
+    """CEM iterations per planned step."""
     init_std: float = 1.0
+    """Std of the initial sampling distribution (actions in [-1, 1])."""
     min_std: float = 0.0
+    """Floor of the sampling std between iterations (0: CEM may collapse onto one sequence)."""
     warm_start: bool = False
     """Start from the previous plan shifted by one step (the original restarts from N(0, 1))."""
     momentum: float = 0.0
@@ -86,7 +103,9 @@ class PlannerConfig:
     proposals: int = 500
     """Extra iteration-0 candidates sampled around cached plans of the nearest past states (0 = off)."""
     proposal_neighbors: int = 50
+    """Past states whose cached plans seed the ``proposals``."""
     cache_size: int = 50_000
+    """Planned (state, plan) pairs remembered for the proposals (oldest replaced first)."""
 
 
 @dataclass
@@ -112,9 +131,18 @@ class ObjectiveConfig:
     """Per-step, per-dimension floor of the log-likelihoods (the original's -mll); for the pairwise
     estimators, the matching cap on each dimension's distance (None: no floor, no cap)."""
     reward_weight: float = 1e6
+    """w in -(information gain + w * expected return). The original's 10^6 puts the tilted tasks' dense
+    reward (at most 0.001 per step: the action term) on the scale of the information gain (10^3-10^5
+    nats over the horizon with sigma = 0.001), so that neither term drowns the other; the sparse target
+    reward (1 per step) then dominates once it is predicted. A task with another reward scale needs
+    another w (docs/agent.md)."""
     adaptive_weight: Literal["none", "max", "avg"] = "none"
+    """Grow w with the rewards seen: ``max`` (the largest episode return so far) or ``avg`` (a running
+    mean of the step rewards), each times ``adaptive_scale``; ``none`` keeps w fixed (the original)."""
     adaptive_scale: float = 0.0
+    """Multiplier of the adaptive term: w = reward_weight + adaptive_scale * (max or avg)."""
     adaptive_gain: float = 1e-3
+    """Step size of the ``avg`` running mean."""
     posterior: bool = True
     """Add the within-episode posterior log-weights of the members."""
     include_rewards: bool = True
@@ -123,14 +151,22 @@ class ObjectiveConfig:
 
 @dataclass
 class AgentConfig:
+    """Everything the agent's behaviour depends on: ``--set section.field=value`` sets any of it."""
+
     model: ModelConfig = field(default_factory=ModelConfig)
+    """The dynamics and reward ensembles."""
     training: TrainingConfig = field(default_factory=TrainingConfig)
+    """Model fitting after every episode."""
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """The cross-entropy planner."""
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
+    """The expected free energy the planner minimizes."""
     random_episodes: int = 1
     """Episodes of uniform random actions before planning starts."""
     seed: int = 0
+    """Seeds the parameters' initialization and every generator the agent draws from."""
     device: str = "cpu"
+    """torch device: ``cpu`` or ``cuda``."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -279,3 +315,46 @@ def all_keys(config: Any, prefix: str = "") -> list[str]:
         else:
             keys.append(f"{prefix}{f.name}")
     return keys
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstrings written under the fields of a dataclass (and its bases), by field name.
+
+    Python keeps no attribute docstrings at run time, so they are read from the class's source.
+    """
+    import ast
+    import inspect
+    import textwrap
+
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError):  # no source (e.g. a frozen application): no docs
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for node, following in itertools.pairwise(body):
+            if (
+                isinstance(node, ast.AnnAssign)
+                and isinstance(node.target, ast.Name)
+                and isinstance(following, ast.Expr)
+                and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)
+            ):
+                docs[node.target.id] = " ".join(following.value.value.split())
+    return docs
+
+
+def describe_keys(config: Any, prefix: str = "") -> list[str]:
+    """One line per ``--set`` key of a config dataclass: ``key = default: docstring``."""
+    lines = []
+    docs = field_docs(type(config))
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            lines += describe_keys(value, f"{prefix}{f.name}.")
+        else:
+            lines.append(f"  {prefix}{f.name} = {value!r}: {docs.get(f.name, '')}".rstrip(": "))
+    return lines

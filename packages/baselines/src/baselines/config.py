@@ -47,15 +47,25 @@ class SACConfig:
     """
 
     learning_rate: float = 3e-4
+    """Adam's step size for the actor, the critics and the entropy coefficient."""
     buffer_size: int = 1_000_000
+    """Replay buffer capacity in transitions (capped at the run's length)."""
     learning_starts: int = 10_000
+    """Env steps of uniform random actions before the first gradient step."""
     batch_size: int = 256
+    """Transitions per gradient step."""
     tau: float = 0.005
+    """Polyak coefficient of the target critics' soft update."""
     gamma: float = 0.99
+    """Discount factor."""
     train_freq: int = 1
+    """Env steps between gradient phases."""
     gradient_steps: int = 1
+    """Gradient steps per phase."""
     ent_coef: str = "auto"
+    """Entropy coefficient: ``auto`` (learned toward the target entropy -|A|), ``auto_<init>`` or a number."""
     net_arch: tuple[int, ...] = (256, 256)
+    """Hidden widths of the actor and of each critic."""
 
 
 @dataclass
@@ -82,8 +92,12 @@ class HERConfig(SACConfig):
 
 @dataclass
 class BenchConfig:
+    """A bench: which (task, agent, seed) runs, how long, how they are measured, and each agent's settings."""
+
     tasks: tuple[str, ...] = TASKS
+    """The tasks (``--tasks``)."""
     agents: tuple[str, ...] = AGENTS
+    """The agents (``--agents``)."""
     seeds: int = 2
     """Seeds 0 .. seeds - 1 of every (task, agent)."""
     episodes: int = 40
@@ -109,7 +123,9 @@ class BenchConfig:
     agent: list[str] = field(default_factory=list)
     """ai_agent overrides (``key=value``) applied to the preset, e.g. ``planner.iterations=5``."""
     sac: SACConfig = field(default_factory=SACConfig)
+    """SAC's hyperparameters (``sac.KEY=VALUE``)."""
     sac_her: HERConfig = field(default_factory=HERConfig)
+    """SAC + HER's hyperparameters (``sac_her.KEY=VALUE``)."""
 
     def episodes_for(self, task: str, agent: str) -> int:
         base = self.maze_episodes if "Maze" in task else self.episodes

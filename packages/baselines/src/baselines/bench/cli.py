@@ -7,6 +7,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from ai_agent.config import describe_keys
 from baselines.bench import available_cores, prepare_out, run_bench
 from baselines.config import AGENTS, PRESETS, TASKS, make_bench_config
 
@@ -16,9 +17,16 @@ def _list(text: str) -> tuple[str, ...]:
 
 
 def parser() -> argparse.ArgumentParser:
+    # tasks, agents and agent have their own options (--tasks, --agents, agent.KEY).
+    selection = ("  tasks =", "  agents =", "  agent =")
+    keys = [line for line in describe_keys(make_bench_config("default")) if not line.startswith(selection)]
     p = argparse.ArgumentParser(
         prog="python -m baselines.bench",
-        description="Compare the active-inference agent, the non-intrinsic MPC and SAC on the tilted tasks.",
+        description="Compare the active-inference agent, the non-intrinsic MPC, SAC and SAC + HER on the tilted tasks.",
+        epilog="--set keys (the default preset's values; the other presets in packages/baselines/README.md):\n"
+        + "\n".join(keys)
+        + "\n  agent.KEY: any key of the MPC agents' config, see python -m ai_agent train --help",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--preset", help=f"one of {', '.join(PRESETS)} (default: default)")
     p.add_argument("--out", type=Path, help="the bench folder (default: runs/<preset>); re-use it to resume")

@@ -1,0 +1,44 @@
+"""Config that documents itself: every field has a docstring, and --help shows every --set key."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import pytest
+
+from ai_agent.config import AgentConfig, describe_keys, field_docs, make_config
+from baselines.config import BenchConfig, HERConfig, SACConfig, make_bench_config
+
+
+def _all_dataclasses(cls: type) -> list[type]:
+    found = [cls]
+    for f in dataclasses.fields(cls):
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        if dataclasses.is_dataclass(default):
+            found += _all_dataclasses(type(default))
+    return found
+
+
+@pytest.mark.parametrize("root", [AgentConfig, BenchConfig])
+def test_every_config_field_has_a_docstring(root: type) -> None:
+    for cls in {*_all_dataclasses(root), SACConfig, HERConfig}:
+        docs = field_docs(cls)
+        missing = [f.name for f in dataclasses.fields(cls) if not docs.get(f.name)]
+        assert not missing, f"{cls.__name__} fields without a docstring: {missing}"
+
+
+def test_help_lists_every_key_with_its_default_and_doc() -> None:
+    agent = subprocess.run(
+        [sys.executable, "-m", "ai_agent", "train", "--help"], capture_output=True, text=True, check=True
+    ).stdout
+    for line in describe_keys(make_config("fast")):
+        assert line.split(":")[0].strip() in agent
+    assert "objective.reward_weight = 1000000.0: w in" in agent
+    bench = subprocess.run(
+        [sys.executable, "-m", "baselines.bench", "--help"], capture_output=True, text=True, check=True
+    ).stdout
+    for key in ("eval_episodes = 5", "sac.learning_starts = 1000", "sac_her.n_sampled_goal = 4", "agent.KEY"):
+        assert key in bench
+    assert len(describe_keys(make_bench_config("default"))) == 37
