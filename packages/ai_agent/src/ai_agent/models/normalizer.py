@@ -1,6 +1,6 @@
 """Running mean / variance normalizer over all data ever seen (parallel Welford), as in the original.
 
-Spec AGENT.md §1.5: std = max(sqrt(M2 / n), min_std) (min_std 0.01 for observations and actions, 0.1
+The std is max(sqrt(M2 / n), min_std) (min_std 0.01 for observations and actions, 0.1
 for the reward); the identity while nothing has been seen; also tracks the observed min / max per
 dimension, which bound imagined states.
 """
