@@ -55,6 +55,48 @@ def test_cem_proposals_come_from_the_nearest_cached_plans() -> None:
     torch.testing.assert_close(plan, torch.full((3, 1), 0.9))
 
 
+def test_the_plan_cache_compares_raw_states_in_the_current_units() -> None:
+    from ai_agent.planning.cem import PlanCache
+
+    cache = PlanCache(10, state_size=2, horizon=1, action_size=1, device=torch.device("cpu"))
+    # Dimension 0 ranged over metres when A and B were stored, dimension 1 over millimetres.
+    a, b = torch.tensor([0.0, 0.000]), torch.tensor([0.3, 0.004])
+    cache.add(a, torch.full((1, 1), 0.5), torch.zeros(1, 1))
+    cache.add(b, torch.full((1, 1), -0.5), torch.zeros(1, 1))
+    query = torch.tensor([0.2, 0.0])
+    # Raw distances: B is nearer (0.10 vs 0.20). In the units of a normalizer that has since learned that
+    # dimension 1 varies by millimetres (std 0.001) and dimension 0 by metres (std 1), A is nearer.
+    assert float(cache.nearest(query, 1)[0]) == -0.5
+    std = torch.tensor([1.0, 0.001])
+    cache.normalize = lambda x: x / std
+    assert float(cache.nearest(query, 1)[0]) == 0.5
+
+
+def test_the_agent_s_cache_stores_raw_observations_and_converts_old_checkpoints() -> None:
+    import gymnasium as gym
+
+    from ai_agent import Agent, make_config
+
+    config = make_config("fast", ["planner.horizon=3", "planner.candidates=20", "planner.elites=4",
+                                  "planner.iterations=1", "planner.proposals=4", "random_episodes=0"])  # fmt: skip
+    space = gym.spaces.Box(-10.0, 10.0, (2,), np.float32)
+    agent = Agent(space, gym.spaces.Box(-1.0, 1.0, (1,), np.float32), config)
+    rng = np.random.default_rng(0)
+    agent.dynamics.update_normalizers(rng.normal(3.0, 2.0, (50, 2)), rng.normal(size=(50, 1)), rng.normal(size=50))
+    observation = np.array([4.0, -1.0], dtype=np.float32)
+    agent.act(observation)
+    assert agent.planner.cache is not None
+    torch.testing.assert_close(agent.planner.cache.states[0], torch.as_tensor(observation))  # raw, not normalized
+    # A checkpoint from before (normalized states, no marker) is brought back to raw units on load.
+    state = agent.state_dict()
+    state["cache"] = {k: v for k, v in state["cache"].items() if k != "raw_states"}
+    state["cache"]["states"] = agent.dynamics.normalize_obs(state["cache"]["states"])
+    other = Agent(space, gym.spaces.Box(-1.0, 1.0, (1,), np.float32), config)
+    other.load_state_dict(state)
+    assert other.planner.cache is not None
+    torch.testing.assert_close(other.planner.cache.states[0], torch.as_tensor(observation), atol=1e-5, rtol=0)
+
+
 def test_colored_noise_has_unit_variance_and_long_correlations() -> None:
     g = torch.Generator().manual_seed(0)
     white = colored_noise(0.0, (4000, 20, 1), g, torch.device("cpu"))

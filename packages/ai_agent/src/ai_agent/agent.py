@@ -71,6 +71,9 @@ class Agent:
         self.dynamics = EnsembleDynamics(self.obs_size, self.action_size, c.model).to(self.device)
         self.trainer = ModelTrainer(self.dynamics, c.training)
         self.planner = CrossEntropyPlanner(c.planner, self.obs_size, self.action_size, self.device)
+        if self.planner.cache is not None:
+            # The cache keeps raw observations and compares them in today's normalized units.
+            self.planner.cache.normalize = self.dynamics.normalize_obs
         low = torch.as_tensor(act_space.low, dtype=torch.float32, device=self.device)
         high = torch.as_tensor(act_space.high, dtype=torch.float32, device=self.device)
         self.objective = ExpectedFreeEnergy(self.dynamics, c.objective, low, high)
@@ -123,7 +126,8 @@ class Agent:
             def objective(candidates: torch.Tensor) -> torch.Tensor:
                 return self.objective(state, candidates, evaluation=evaluation, generator=generator)[0]
 
-            plan, info = self.planner.plan(objective, state, generator, remember=not evaluation)
+            raw = torch.as_tensor(observation, dtype=torch.float32, device=self.device)
+            plan, info = self.planner.plan(objective, state, generator, remember=not evaluation, cache_key=raw)
             self.last_plan, self._last_state = plan, state
             if not evaluation:
                 diagnosis = self.objective.diagnose(state, plan, self.diagnostics_generator)
@@ -305,7 +309,13 @@ class Agent:
         self.trainer.optimizer.load_state_dict(state["optimizer"])
         self.buffer.load_state_dict(state["buffer"])
         if self.planner.cache is not None and state["cache"] is not None:
-            self.planner.cache.load_state_dict(state["cache"])
+            cache = dict(state["cache"])
+            if not cache.get("raw_states", False):
+                # Written when the cache held normalized states: back to raw units with today's statistics
+                # (the ones each was normalized with are gone; the proposals only need neighbours).
+                d = self.dynamics
+                cache["states"] = cache["states"].to(self.device) * d.obs_std + d.obs_mean
+            self.planner.cache.load_state_dict(cache)
         o = state["objective"]
         self.objective.reward_weight, self.objective._reward_max, self.objective._reward_avg = (
             o["reward_weight"],

@@ -41,10 +41,17 @@ def colored_noise(
 
 
 class PlanCache:
-    """A ring buffer of (state, plan mean, plan std) from past planning steps, queried by exact L2 kNN."""
+    """A ring buffer of (state, plan mean, plan std) from past planning steps, queried by exact L2 kNN.
+
+    The agent stores *raw* observations and sets ``normalize`` to its current normalizer, applied to the
+    stored states and the query alike at every query: the normalizer's statistics change after every
+    episode, so states normalized when they were stored would be compared in units that no longer hold.
+    """
 
     def __init__(self, capacity: int, state_size: int, horizon: int, action_size: int, device: torch.device) -> None:
         self.capacity = capacity
+        self.normalize: Callable[[Tensor], Tensor] | None = None
+        """Maps stored states and the query to the units distances are measured in (None: as stored)."""
         self.states = torch.zeros(capacity, state_size, device=device)
         self.means = torch.zeros(capacity, horizon, action_size, device=device)
         self.stds = torch.zeros(capacity, horizon, action_size, device=device)
@@ -58,7 +65,10 @@ class PlanCache:
         self.size = min(self.size + 1, self.capacity)
 
     def nearest(self, state: Tensor, k: int) -> tuple[Tensor, Tensor]:
-        distances = torch.cdist(state.view(1, -1), self.states[: self.size]).view(-1)
+        stored, query = self.states[: self.size], state.view(1, -1)
+        if self.normalize is not None:
+            stored, query = self.normalize(stored), self.normalize(query)
+        distances = torch.cdist(query, stored).view(-1)
         index = torch.topk(distances, min(k, self.size), largest=False).indices
         return self.means[index], self.stds[index]
 
@@ -68,6 +78,7 @@ class PlanCache:
             "means": self.means[: self.size].clone(),
             "stds": self.stds[: self.size].clone(),
             "next": self._next,
+            "raw_states": True,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -108,9 +119,19 @@ class CrossEntropyPlanner:
         self._previous = None
 
     def plan(
-        self, objective: Objective, state: Tensor, generator: torch.Generator | None = None, remember: bool = True
+        self,
+        objective: Objective,
+        state: Tensor,
+        generator: torch.Generator | None = None,
+        remember: bool = True,
+        cache_key: Tensor | None = None,
     ) -> tuple[Tensor, dict[str, float]]:
-        """Optimize an action sequence ``[H, A]`` for ``objective`` from ``state`` (used for the cache)."""
+        """Optimize an action sequence ``[H, A]`` for ``objective`` from ``state``.
+
+        ``cache_key`` is what the plan cache stores and looks up for this step (default: ``state``; the agent
+        passes the raw observation, see :class:`PlanCache`); ``remember=False`` leaves the cache unchanged.
+        """
+        key = state if cache_key is None else cache_key
         c, shape = self.config, (self.config.horizon, self.action_size)
         mean = torch.zeros(shape, device=self.device)
         if c.warm_start and self._previous is not None:
@@ -123,7 +144,7 @@ class CrossEntropyPlanner:
             noise = colored_noise(c.noise_beta, (population, *shape), generator, self.device)
             samples = [mean + std * noise]
             if it == 0 and self.cache is not None and self.cache.size > 0:
-                samples.append(self._proposals(state, generator))
+                samples.append(self._proposals(key, generator))
             if kept is not None:
                 samples.append(kept)
             candidates = torch.cat(samples).clamp(-1.0, 1.0)
@@ -140,7 +161,7 @@ class CrossEntropyPlanner:
         plan = mean.clamp(-1.0, 1.0)
         self._previous = plan
         if remember and self.cache is not None:
-            self.cache.add(state, plan, std)
+            self.cache.add(key, plan, std)
         finite = values[torch.isfinite(values)]
         # The spread of the last iteration's values: near 0, CEM has nothing left to tell candidates apart.
         spread = float(finite.std()) if finite.numel() > 1 else float("nan")
