@@ -49,15 +49,15 @@ def _reference_information(
     for c in range(n):
         total = 0.0
         for i in range(e):
+            inner = [j for j in range(e) if not (loo and j == i)]
+            norm = sum(math.exp(w[j]) for j in inner)  # the posterior weights, normalized over the mixture
             terms = []
-            for j in range(e):
-                if loo and j == i:
-                    continue
+            for j in inner:
                 per_dim = _reference_distance(mean[i, c], std[i, c], mean[j, c], std[j, c], kind)
                 if cap is not None:
                     per_dim = np.minimum(per_dim, cap)
-                terms.append(math.exp(-per_dim.sum() + w[j] - w[i]))
-            total -= math.log(sum(terms) / len(terms))
+                terms.append(math.exp(w[j]) / norm * math.exp(-per_dim.sum()))
+            total -= math.log(sum(terms))
         out[c] = total / e
     return out
 

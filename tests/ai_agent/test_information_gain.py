@@ -123,3 +123,106 @@ def test_bad_inputs() -> None:
         mutual_information(torch.zeros(1, 1, 3))
     with pytest.raises(ValueError, match=r"must be \[E, E, ...\]"):
         mutual_information(torch.zeros(2, 3, 3))
+
+
+def _weighted_reference(log_lik: np.ndarray, w: np.ndarray, estimator: str) -> np.ndarray:
+    """The posterior-weighted estimators, one double loop per candidate: inner weights normalized."""
+    e, _, n = log_lik.shape
+    out = np.zeros(n)
+    for c in range(n):
+        total = 0.0
+        for i in range(e):
+            if estimator == "lautum":
+                z = sum(math.exp(w[k]) for k in range(e))
+                marginal = math.log(sum(math.exp(w[k]) / z * math.exp(log_lik[k, i, c]) for k in range(e)))
+                total += sum(marginal - log_lik[j, i, c] for j in range(e)) / e
+            else:
+                inner = [j for j in range(e) if estimator == "mi_own" or j != i]
+                z = sum(math.exp(w[j]) for j in inner)
+                mixture = sum(math.exp(w[j]) / z * math.exp(log_lik[j, i, c]) for j in inner)
+                total += log_lik[i, i, c] - math.log(mixture)
+        out[c] = total / e
+    return out
+
+
+@pytest.mark.parametrize("estimator", ["mi_loo", "mi_own", "lautum"])
+def test_posterior_weighted_estimators_equal_a_double_loop_and_rank_as_the_original(estimator: str) -> None:
+    gen = torch.Generator().manual_seed(4)
+    means = torch.randn(5, 3, generator=gen, dtype=torch.float64)
+    ll = _log_lik(_draw(means, 0.7, 16, gen), means, 0.7)
+    w = torch.tensor([0.0, -0.5, -3.0, -0.2, -40.0], dtype=torch.float64)  # one member all but ruled out
+    if estimator == "lautum":
+        got, original = lautum_information(ll, w), lautum_information(ll + w.view(-1, 1, 1))
+    else:
+        loo = estimator == "mi_loo"
+        got, original = mutual_information(ll, loo, w), mutual_information(ll + w.view(-1, 1, 1), loo)
+    np.testing.assert_allclose(got.numpy(), _weighted_reference(ll.numpy(), w.numpy(), estimator), rtol=1e-10)
+    # The original's form (weights added to the rows) differs by a constant: the same ranking for CEM.
+    shift = (original - got).numpy()
+    np.testing.assert_allclose(shift, shift[0], rtol=0, atol=1e-9)
+    # Any offset of the log-weights gives the same values; uniform weights give the unweighted estimator.
+    np.testing.assert_allclose(
+        (lautum_information(ll, w + 7.0) if estimator == "lautum" else mutual_information(ll, loo, w + 7.0)).numpy(),
+        got.numpy(),
+        rtol=1e-12,
+    )
+    zero = torch.zeros(5, dtype=torch.float64)
+    plain = lautum_information(ll) if estimator == "lautum" else mutual_information(ll, loo)
+    weighted = lautum_information(ll, zero) if estimator == "lautum" else mutual_information(ll, loo, zero)
+    np.testing.assert_allclose(weighted.numpy(), plain.numpy(), rtol=1e-12)
+
+
+def test_identical_members_give_zero_whatever_the_posterior() -> None:
+    means = torch.zeros(4, 2, dtype=torch.float64)
+    ll = _log_lik(_draw(means, 0.5, 8, torch.Generator().manual_seed(0)), means, 0.5)
+    w = torch.tensor([0.0, -1.0, -5.0, -0.3], dtype=torch.float64)
+    for loo in (False, True):
+        torch.testing.assert_close(mutual_information(ll, loo, w), torch.zeros(8, dtype=torch.float64))
+    torch.testing.assert_close(lautum_information(ll, w), torch.zeros(8, dtype=torch.float64))
+
+
+def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_it() -> None:
+    from ai_agent.config import ModelConfig, ObjectiveConfig
+    from ai_agent.models import EnsembleDynamics, gaussian_log_prob
+    from ai_agent.objectives import ExpectedFreeEnergy
+
+    torch.manual_seed(0)
+    dynamics = EnsembleDynamics(2, 1, ModelConfig(members=3, dynamics_hidden=(8,), reward_hidden=(4,), fixed_std=0.1))
+    objective = ExpectedFreeEnergy(dynamics, ObjectiveConfig(), torch.tensor([-1.0]), torch.tensor([1.0]))
+    state, action, reward = torch.tensor([0.1, -0.2]), torch.tensor([0.5]), torch.tensor([0.0])
+    mean, std = dynamics.predict(state.view(1, 1, -1), action.view(1, 1, -1))
+    r_mean, _ = dynamics.predict_reward(mean[1:2], action.view(1, 1, -1))
+    next_state = mean[1, 0]  # exactly what member 1 predicts
+    expected = torch.zeros(3)
+    for _ in range(2):
+        objective.observe(state, action, reward, next_state)
+        r_m, r_s = dynamics.predict_reward(next_state.view(1, 1, -1), action.view(1, 1, -1))
+        step = gaussian_log_prob(next_state.view(1, 1, -1), mean, std).sum(dim=(-1, -2))
+        step = step + gaussian_log_prob(reward.view(1, 1, -1), r_m, r_s).sum(dim=(-1, -2))
+        expected = expected + step.view(-1)
+    # Shifted so that the best member sits at 0; the others lie below by their log-likelihood gaps.
+    torch.testing.assert_close(objective.posterior_log_weights, expected - expected.max())
+    assert float(objective.posterior_log_weights.max()) == 0.0 and r_mean.shape[-1] == 1
+    objective.start_episode()
+    assert torch.equal(objective.posterior_log_weights, torch.zeros(3))
+
+
+@pytest.mark.parametrize(
+    ("mode", "episodes", "expected"),
+    [
+        ("none", [[0.0, 1.0], [5.0]], 10.0),
+        ("max", [[0.0, 1.0], [0.5, 3.0], [2.0]], 10.0 + 2.0 * 3.0),  # the largest step reward so far
+        ("avg", [[1.0, 1.0]], 10.0 + 2.0 * (1 - (1 - 0.5) ** 2)),  # a running mean with gain 0.5
+    ],
+)
+def test_the_adaptive_reward_weight(mode: str, episodes: list[list[float]], expected: float) -> None:
+    from ai_agent.config import ModelConfig, ObjectiveConfig
+    from ai_agent.models import EnsembleDynamics
+    from ai_agent.objectives import ExpectedFreeEnergy
+
+    dynamics = EnsembleDynamics(2, 1, ModelConfig(members=2, dynamics_hidden=(4,), reward_hidden=(4,)))
+    config = ObjectiveConfig(reward_weight=10.0, adaptive_weight=mode, adaptive_scale=2.0, adaptive_gain=0.5)  # type: ignore[arg-type]
+    objective = ExpectedFreeEnergy(dynamics, config, torch.tensor([-1.0]), torch.tensor([1.0]))
+    for rewards in episodes:
+        objective.update_reward_weight(rewards)
+    assert objective.reward_weight == pytest.approx(expected)

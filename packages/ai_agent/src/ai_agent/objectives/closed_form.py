@@ -34,6 +34,8 @@ from typing import Literal
 import torch
 from torch import Tensor
 
+from ai_agent.objectives.information_gain import inner_log_weights
+
 __all__ = [
     "capped_fraction",
     "disagreement",
@@ -146,16 +148,18 @@ def pairwise_information(
     """``-(1/E) sum_i log (1/E') sum_{j in M_i} exp(-D_ij + w_j - w_i)`` per step: ``[E, ..., D] -> [...]``.
 
     ``M_i`` is every member (E' = E) or, with ``leave_one_out``, the others (E' = E - 1). ``log_weights``
-    ``[E]`` (the within-episode posterior log-weights, 0 by default) re-weight the inner terms exactly as
-    the nested-MC estimator does when they are added to its likelihood rows.
+    ``[E]`` (the within-episode posterior log-weights) weight the inner mixtures as the nested-MC estimator
+    does: ``-(1/E) sum_i log sum_{j in M_i} pi^(i)_j exp(-D_ij)`` with ``pi^(i)`` normalized over ``M_i``.
     """
     members = mean.shape[0]
-    logits = _member_matrix(*_pairs(mean, std, distance, cap), members).neg_()  # [..., E(i), E(j)]
-    if log_weights is not None:
-        w = log_weights.to(logits.dtype)
-        logits = logits + (w.view(1, -1) - w.view(-1, 1))  # + w_j - w_i
     if leave_one_out and members < 2:
         raise ValueError("leave-one-out needs at least 2 ensemble members")
+    logits = _member_matrix(*_pairs(mean, std, distance, cap), members).neg_()  # [..., E(i), E(j)]
+    if log_weights is not None:
+        # + log pi^(i)_j + log E' (the log-mean-exp below divides by E').
+        e_inner = members - 1 if leave_one_out else members
+        weights = inner_log_weights(log_weights.to(logits.dtype), leave_one_out).nan_to_num(neginf=0.0)
+        logits = logits + weights + math.log(e_inner)
     return -_log_mean_exp(logits, leave_one_out).mean(dim=-1)
 
 

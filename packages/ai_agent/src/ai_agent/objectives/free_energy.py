@@ -172,12 +172,11 @@ class ExpectedFreeEnergy:
             if not with_information:
                 return extrinsic, {"extrinsic": extrinsic}
             log_lik = trajectory_log_likelihoods(dynamics, rollout, actions, c.log_likelihood_clamp, c.include_rewards)
-            if c.posterior:
-                log_lik = log_lik + self.posterior_log_weights.view(-1, 1, 1)
+            weights = self.posterior_log_weights if c.posterior else None
             if c.estimator == "lautum":
-                info = lautum_information(log_lik)
+                info = lautum_information(log_lik, weights)
             else:
-                info = mutual_information(log_lik, c.leave_one_out)
+                info = mutual_information(log_lik, c.leave_one_out, weights)
         return info + self.reward_weight * extrinsic, {"extrinsic": extrinsic, "information_gain": info}
 
     @torch.no_grad()
