@@ -37,3 +37,17 @@ def test_a_failing_writer_leaves_the_old_file_untouched(tmp_path: Path) -> None:
         atomic_write(target, half_then_fail)
     assert target.read_text() == "complete"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.pt"]
+
+
+def test_write_gif_writes_every_frame_at_the_given_rate(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from ai_agent.files import write_gif
+
+    frames = [np.full((8, 8, 3), 40 * k, dtype=np.uint8) for k in range(5)]
+    write_gif(frames, tmp_path / "episode.gif", fps=4)
+    with Image.open(tmp_path / "episode.gif") as gif:
+        assert gif.n_frames == 5 and gif.info["duration"] == 250
+    with pytest.raises(ValueError, match="no frames"):
+        write_gif([], tmp_path / "empty.gif", fps=4)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode.gif"]

@@ -130,7 +130,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         agent = Agent.load(checkpoint, env=env_id)
         if args.record is not None:
-            from PIL import Image
+            import PIL  # noqa: F401  (checked before any episode runs: write_gif needs it)
     except ImportError:
         parser.error("--record needs pillow: pip install pillow")
     except (ValueError, TypeError, gym.error.Error) as e:
@@ -145,10 +145,9 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         returns.append(ret)
         successes.append(success)
     if args.record is not None and frames:
-        from PIL import Image
+        from ai_agent.files import write_gif
 
-        images = [Image.fromarray(f) for f in frames]
-        images[0].save(args.record, save_all=True, append_images=images[1:], duration=250, loop=0)
+        write_gif(frames, args.record, fps=gym.make(env_id).metadata.get("render_fps", 30))
     std = float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0
     last_seed = args.seed + len(returns) - 1
     print(

@@ -76,9 +76,9 @@ def evaluate_run(
     for k in range(episodes):
         result = trainer.evaluate(seed + k, render=record is not None and k == 0)
         if record is not None and result.frames:
-            from tilted_envs.demo import save_gif
+            from ai_agent.files import write_gif
 
-            save_gif(result.frames, record, fps=4)
+            write_gif(result.frames, record, fps=4)
         returns.append(result.ret)
         successes.append(result.success)
     trainer.close()

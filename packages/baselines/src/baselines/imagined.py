@@ -70,9 +70,9 @@ def record(run_folder: Path, out: Path, seed: int = 2_000_000, size: int = 480) 
     """One evaluation episode of the run's latest checkpoint with the imagined paths drawn, as a GIF."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from ai_agent.config import AgentConfig
+    from ai_agent.files import write_gif
     from baselines.agents.mpc import MPCTrainer
     from baselines.config import SAC_AGENTS
-    from tilted_envs.demo import save_gif
 
     config = json.loads((run_folder / "config.json").read_text())
     if config["agent"] in SAC_AGENTS:
@@ -85,7 +85,7 @@ def record(run_folder: Path, out: Path, seed: int = 2_000_000, size: int = 480) 
     trainer.load(checkpoint)
     result = trainer.evaluate(seed, render=True)
     trainer.close()
-    save_gif(result.frames, out, fps=4)
+    write_gif(result.frames, out, fps=4)
     return {
         "return": result.ret,
         "success": result.success,

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ai_agent.files import atomic_write, atomic_write_text
+from ai_agent.files import atomic_write, atomic_write_text, write_gif
 from ai_agent.loop import (
     DIAGNOSTIC_FIELDS,
     evaluation_seeds,
@@ -193,11 +193,9 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         writer.close()
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     if job.record_gif:
-        from tilted_envs.demo import save_gif
-
         result = trainer.evaluate(job.seed + 2_000_000, render=True)
         frames = result.frames
-        atomic_write(folder / "eval.gif", lambda tmp: save_gif(frames, tmp, fps=4))
+        write_gif(frames, folder / "eval.gif", fps=4)
         summary["gif_return"], summary["gif_success"] = result.ret, result.success
     trainer.close()
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
