@@ -20,6 +20,21 @@ __all__ = ["TiltedPushingEnv"]
 _TEMPLATE = "tilted_table.xml"
 _LAYOUTS = {"plain": plain_layout, "maze": maze_layout}
 
+TABLE_HEIGHT = 0.70
+"""World height (m) of the table surface's centre: the original scene's table top; only the rendering sees it."""
+FINGER_MASS = 1.0
+"""kg: heavy next to the 20 g ball, so contacts barely disturb the velocity-servoed finger (see ``mjcf``)."""
+FINGER_YAW_INERTIA = 1e-3
+"""kg m^2 about each principal axis of the finger; the yaw servo's gain is set from it for a one-step time constant."""
+OBSERVATION_MARGIN = 0.02
+"""Slack (normalized units) of the ball-position bounds beyond the accessible area: contacts are soft."""
+FINGER_OBSERVATION_BOUND = 1.05
+"""Bound of the normalized finger position and yaw: the workspace limit plus servo overshoot."""
+RATE_OBSERVATION_BOUND = 1.5
+"""Bound of the normalized finger velocities and yaw rate: the commanded maximum plus contact transients."""
+BALL_SPEED_BOUND = 2.0
+"""m/s: above a roll down the whole table plus the finger's top speed."""
+
 DEFAULT_CAMERA_CONFIG: dict[str, Any] = {
     "distance": 1.0,
     "azimuth": 125.0,
@@ -295,7 +310,7 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         self.control_dt = float(control_dt)
         self.physics_dt = float(physics_dt)
         self.terminate_when_trapped = bool(terminate_when_trapped)
-        self._table_pos = np.array([0.0, 0.0, 0.70])
+        self._table_pos = np.array([0.0, 0.0, TABLE_HEIGHT])
         c, s = math.cos(self.table_inclination), math.sin(self.table_inclination)
         # Columns are the table axes expressed in world coordinates (rotation about world x).
         self._table_rot = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -325,7 +340,7 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         # physics step, so contacts barely disturb it: a stiff, velocity-tracking pusher like the original
         # arm. A faster servo than the step makes the finger's velocity jump within one step, and the soft
         # contact then throws the ball off the face; a slower one lags the command.
-        finger_mass, finger_inertia, servo_time = 1.0, 1e-3, self.physics_dt
+        finger_mass, finger_inertia, servo_time = FINGER_MASS, FINGER_YAW_INERTIA, self.physics_dt
         yaw_joint = yaw_act = ""
         if self.finger_rotation:
             yaw_joint = f'<joint name="finger_yaw" type="hinge" axis="0 0 1" range="{-self.max_yaw} {self.max_yaw}"/>'
@@ -424,12 +439,12 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         # softness), so that observations always lie in the space. Velocities of the ball: it cannot go
         # faster than a roll down the whole table plus the finger's top speed; 2 m/s is well above that.
         r = self.ball_radius
-        ball_bound = [(hx - r) / hx + 0.02, (hy - r) / hy + 0.02]
-        vmax = 2.0 / self.ball_velocity_scale
+        ball_bound = [(hx - r) / hx + OBSERVATION_MARGIN, (hy - r) / hy + OBSERVATION_MARGIN]
+        vmax = BALL_SPEED_BOUND / self.ball_velocity_scale
         high = [*ball_bound, vmax, vmax]
         if self.finger_rotation:
-            high += [1.05, 1.5]
-        high += [1.05, 1.05, 1.5, 1.5]
+            high += [FINGER_OBSERVATION_BOUND, RATE_OBSERVATION_BOUND]
+        high += [FINGER_OBSERVATION_BOUND, FINGER_OBSERVATION_BOUND, RATE_OBSERVATION_BOUND, RATE_OBSERVATION_BOUND]
         high_arr = np.array(high, dtype=np.float32)
         self.observation_space = spaces.Box(-high_arr, high_arr, dtype=np.float32)
         n_act = len(finger_joints)
