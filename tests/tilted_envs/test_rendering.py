@@ -99,3 +99,11 @@ def test_human_mode_opens_the_viewer(display: str) -> None:
         [sys.executable, "-c", HUMAN_EPISODE], env=env, capture_output=True, text=True, timeout=120, check=True
     )
     assert out.stdout.strip() == "WindowViewer"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is for X11 / Wayland")
+def test_human_mode_without_a_display_is_a_message_not_an_abort() -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run([sys.executable, "-c", HUMAN_EPISODE], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1, out.stderr[-2000:]  # a Python exception, not a C abort (-6)
+    assert "render_mode='human' needs a display" in out.stderr and "MUJOCO_GL=egl" in out.stderr

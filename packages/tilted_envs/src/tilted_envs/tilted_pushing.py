@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import sys
 from importlib import resources
 from string import Template
 from typing import Any
@@ -238,6 +240,12 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         )
         if kwargs:
             raise TypeError(f"TiltedPushingEnv got unexpected arguments {sorted(kwargs)}")
+        if render_mode == "human" and sys.platform.startswith("linux") and not _has_display():
+            # MuJoCo's viewer would abort the process with a C assertion instead.
+            raise RuntimeError(
+                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                "use render_mode='rgb_array' (with MUJOCO_GL=egl for offscreen rendering)"
+            )
         if isinstance(layout, str):
             if layout not in _LAYOUTS:
                 raise ValueError(f"layout={layout!r} is not known; use one of {sorted(_LAYOUTS)} or a TableLayout")
@@ -586,6 +594,10 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         if p.shape != (2,) or not np.all(np.isfinite(p)) or abs(p[0]) > hx or abs(p[1]) > hy:
             raise ValueError(f"reset option {name}={value!r} must be (x, y) with |x| <= {hx:.4g} and |y| <= {hy:.4g} m")
         return p
+
+
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def _drag_to_fluid(radius: float, mass: float, c1: float, c2: float) -> tuple[float, float, str]:
