@@ -98,7 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     kwargs: dict[str, Any] = {"render_mode": render_mode}
     if render_mode == "rgb_array":
         kwargs.update(width=args.width, height=args.height)
-    env = gym.make(args.env, **kwargs)
+    try:
+        env = gym.make(args.env, **kwargs)
+    except RuntimeError as e:  # e.g. --human without a display
+        parser.error(str(e))
     policy = make_policy(env, args.policy)
     all_frames: list[np.ndarray] = []
     for k in range(args.episodes):
