@@ -321,3 +321,45 @@ def test_a_run_recorded_before_eval_episodes_existed_resumes_with_one(tmp_path: 
     with pytest.raises(ValueError, match=r"run\.eval_episodes: 1 there, 5 now"):
         run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=5), small_config())
     assert len(run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=5, eval_episodes=1), small_config())) == 3
+
+
+def test_a_normalized_reward_scale_keeps_the_information_term_alive_under_an_action_cost(tmp_path: Path) -> None:
+    from .toy_env import SPARSE_ENV_ID
+
+    def returns(scale: str, weight: float) -> list[float]:
+        config = small_config(intrinsic=True, seed=0)
+        config.objective.reward_scale, config.objective.reward_weight = scale, weight  # type: ignore[assignment]
+        out = tmp_path / f"{scale}-{weight:g}"
+        rows = run(RunConfig(SPARSE_ENV_ID, episodes=5, out=out, eval_every=100, eval_episodes=1), config)
+        return [r["return"] for r in rows[1:]]  # the planned episodes: -0.1 sum a^2 (the goal is out of reach)
+
+    # In raw units w = 10^6 makes the action cost (0.1 a^2 per step) outweigh any information gain: the
+    # agent keeps still (returns near 0). In units of the reward's std the same agent keeps exploring.
+    # Measured: raw -0.15 to -0.10 per episode; normalized -1.9, -1.4, -0.2, -0.1 (it pushes to the edge of
+    # what it has seen, then the model there is learned).
+    raw, normalized = returns("raw", 1e6), returns("normalized", 10.0)
+    assert max(abs(r) for r in raw) < 0.25
+    assert np.mean(normalized) < 3 * np.mean(raw) and min(normalized) < -1.0
+
+
+def test_the_normalized_scale_divides_the_expected_return_by_the_reward_std() -> None:
+    from ai_agent.objectives import ExpectedFreeEnergy
+
+    config = small_config(intrinsic=False, seed=0)
+    agent = Agent(gym.spaces.Box(0.0, 1.0, (1,)), gym.spaces.Box(-1.0, 1.0, (1,)), config)
+    rng = np.random.default_rng(0)
+    agent.dynamics.update_normalizers(rng.uniform(size=(40, 1)), rng.uniform(-1, 1, (40, 1)), rng.normal(0, 0.3, 40))
+    candidates = torch.rand(7, 6, 1, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    state = torch.zeros(1)
+    values = {}
+    for scale in ("raw", "normalized"):
+        config.objective.reward_scale = scale  # type: ignore[assignment]
+        config.objective.intrinsic = True
+        objective = ExpectedFreeEnergy(agent.dynamics, config.objective, torch.tensor([-1.0]), torch.tensor([1.0]))
+        value, parts = objective(state, candidates, generator=torch.Generator().manual_seed(1))
+        values[scale] = (value - parts["information_gain"], parts["extrinsic"])
+    w, std = config.objective.reward_weight, float(agent.dynamics.reward_std)
+    # (value - information gain) loses float32 digits to the information term's size: compare to 1e-4.
+    torch.testing.assert_close(values["raw"][0], w * values["raw"][1], rtol=1e-4, atol=1e-3)
+    torch.testing.assert_close(values["normalized"][0], w * values["normalized"][1] / std, rtol=1e-4, atol=1e-3)
+    assert abs(std - 1.0) > 0.2  # the two scales differ here

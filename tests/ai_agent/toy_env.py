@@ -36,3 +36,38 @@ class LineEnv(gym.Env):
 ENV_ID = "AiAgentTestLine-v0"
 if ENV_ID not in gym.registry:
     gym.register(ENV_ID, entry_point=LineEnv, max_episode_steps=12)
+
+
+class SparseGoalEnv(gym.Env):
+    """A sparse goal at the end of an unrewarded, costly path: a point starts at the wall x = 0 of [0, 1].
+
+    Observation (x,), action a in [-1, 1]: x' = clip(x + 0.1 a, 0, 1); reward -0.1 a^2 (an action cost, as in
+    many Gymnasium tasks) plus 1 while x' >= 0.5; 20 steps. Reaching the goal takes 5 full-speed steps
+    through states that pay only the cost; random actions rarely get there, and an agent that maximizes the
+    return it has seen keeps still.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    goal = 0.5
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._x = 0.0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self._x = float(self.np_random.uniform(0.0, 0.05))
+        return np.array([self._x], dtype=np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = float(np.clip(action, -1.0, 1.0)[0])
+        self._x = float(np.clip(self._x + 0.1 * a, 0.0, 1.0))
+        reached = self._x >= self.goal
+        reward = -0.1 * a**2 + float(reached)
+        return np.array([self._x], dtype=np.float32), reward, False, False, {"is_success": reached}
+
+
+SPARSE_ENV_ID = "AiAgentTestSparseGoal-v0"
+if SPARSE_ENV_ID not in gym.registry:
+    gym.register(SPARSE_ENV_ID, entry_point=SparseGoalEnv, max_episode_steps=20)

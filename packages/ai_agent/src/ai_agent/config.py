@@ -136,6 +136,11 @@ class ObjectiveConfig:
     nats over the horizon with sigma = 0.001), so that neither term drowns the other; the sparse target
     reward (1 per step) then dominates once it is predicted. A task with another reward scale needs
     another w (docs/agent.md)."""
+    reward_scale: Literal["raw", "normalized"] = "raw"
+    """The units w multiplies: ``raw``, the expected return in the env's own units (the original; w = 10^6
+    is tuned to the tilted tasks' rewards), or ``normalized``, the return divided by the reward normalizer's
+    std, so that the balance between information and reward does not depend on the task's reward scale
+    (w ~ 10^2 there; docs/agent.md). Use ``normalized`` on tasks other than the tilted ones."""
     adaptive_weight: Literal["none", "max", "avg"] = "none"
     """Grow w with the rewards seen: ``max`` (the largest episode return so far) or ``avg`` (a running
     mean of the step rewards), each times ``adaptive_scale``; ``none`` keeps w fixed (the original)."""

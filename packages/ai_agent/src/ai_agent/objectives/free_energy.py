@@ -177,7 +177,7 @@ class ExpectedFreeEnergy:
                 info = lautum_information(log_lik, weights)
             else:
                 info = mutual_information(log_lik, c.leave_one_out, weights)
-        return info + self.reward_weight * extrinsic, {"extrinsic": extrinsic, "information_gain": info}
+        return info + self.reward_weight * self._scaled(extrinsic), {"extrinsic": extrinsic, "information_gain": info}
 
     @torch.no_grad()
     def diagnose(self, state: Tensor, plan: Tensor, generator: torch.Generator | None = None) -> dict[str, float]:
@@ -212,6 +212,12 @@ class ExpectedFreeEnergy:
             cap_mean = cap.mean(dim=0) if isinstance(cap, Tensor) else cap  # a Tensor here: std is per entry
             out["saturated_fraction"] = capped_fraction(mean, std, cap_mean, distance)
         return out
+
+    def _scaled(self, extrinsic: Tensor) -> Tensor:
+        """The expected return in the units w multiplies (``objective.reward_scale``)."""
+        if self.config.reward_scale == "normalized":
+            return extrinsic / self.dynamics.reward_std
+        return extrinsic
 
     def _extrinsic(self, reward_mean: Tensor) -> Tensor:
         """De-normalized reward means ``[E, N, H]``, averaged over members and summed over the horizon."""
