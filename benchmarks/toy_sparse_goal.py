@@ -26,15 +26,18 @@ from tests.ai_agent.test_agent import small_config  # noqa: E402
 from tests.ai_agent.toy_env import SPARSE_ENV_ID, SparseGoalEnv  # noqa: E402
 
 AGENTS = {
-    "ai, raw, w 1e6": (True, "raw", 1e6),
-    "ai, normalized, w 10": (True, "normalized", 10.0),
-    "non-intrinsic": (False, "raw", 1e6),
+    "ai, raw, w 1e6": (True, "raw", 1e6, "seen"),
+    "ai, normalized, w 10": (True, "normalized", 10.0, "seen"),
+    "ai, normalized, w 10, clip to the space": (True, "normalized", 10.0, "space"),
+    "non-intrinsic": (False, "raw", 1e6, "seen"),
+    "non-intrinsic, clip to the space": (False, "raw", 1e6, "space"),
 }
 
 
-def farthest(intrinsic: bool, scale: str, weight: float, seed: int, episodes: int) -> list[float]:
+def farthest(intrinsic: bool, scale: str, weight: float, bounds: str, seed: int, episodes: int) -> list[float]:
     config = small_config(intrinsic=intrinsic, seed=seed)
     config.objective.reward_scale, config.objective.reward_weight = scale, weight  # type: ignore[attr-defined]
+    config.model.imagined_state_bounds = bounds  # type: ignore[attr-defined]
     env = gym.make(SPARSE_ENV_ID)
     agent = Agent(env.observation_space, env.action_space, config)
     out = []
@@ -56,13 +59,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--agents", nargs="+", choices=list(AGENTS), help="a subset of the agents (default: all)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"| agent | seed | farthest x per episode (goal {SparseGoalEnv.goal}) | first episode at the goal |")
     print("|---|---|---|---|")
-    for label, (intrinsic, scale, weight) in AGENTS.items():
+    only = [a for a in AGENTS if args.agents is None or a in args.agents]
+    for label in only:
+        intrinsic, scale, weight, bounds = AGENTS[label]
         for seed in args.seeds:
-            xs = farthest(intrinsic, scale, weight, seed, args.episodes)
+            xs = farthest(intrinsic, scale, weight, bounds, seed, args.episodes)
             first = next((k + 1 for k, x in enumerate(xs) if x >= SparseGoalEnv.goal), None)
             shown = " ".join(f"{x:.2f}" for x in xs)
             print(f"| {label} | {seed} | {shown} | {first or f'never in {args.episodes}'} |", flush=True)

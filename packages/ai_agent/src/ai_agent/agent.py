@@ -69,6 +69,12 @@ class Agent:
         self.rng = np.random.default_rng(c.seed)
 
         self.dynamics = EnsembleDynamics(self.obs_size, self.action_size, c.model).to(self.device)
+        if c.model.imagined_state_bounds == "space":
+            # Infinite bounds of the space clip nothing.
+            space_low = np.asarray(obs_space.low, dtype=np.float64)
+            space_high = np.asarray(obs_space.high, dtype=np.float64)
+            self.dynamics.space_bounds = (space_low, space_high)
+            self.dynamics.refresh_normalizers()
         self.trainer = ModelTrainer(self.dynamics, c.training)
         self.planner = CrossEntropyPlanner(c.planner, self.obs_size, self.action_size, self.device)
         if self.planner.cache is not None:

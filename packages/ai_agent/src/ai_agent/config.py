@@ -52,6 +52,11 @@ class ModelConfig:
     """Floor of the action normalizer's std (raw units)."""
     reward_min_std: float = 0.1
     """Floor of the reward normalizer's std (raw units): the sparse reward is 0 until the first success."""
+    imagined_state_bounds: Literal["seen", "space", "none"] = "seen"
+    """Where imagined states are clipped: ``seen``, the range of every state observed so far (the original's
+    safeguard against a diverging model; the agent then expects information only inside that range, so its
+    frontier moves out by about one episode's overshoot); ``space``, the observation space's finite bounds;
+    ``none``, nowhere."""
 
 
 @dataclass

@@ -102,6 +102,8 @@ class EnsembleDynamics(nn.Module):
             self.register_buffer(f"{name}_std", torch.ones(size))
         self.register_buffer("state_low", torch.full((obs_size,), -torch.inf))
         self.register_buffer("state_high", torch.full((obs_size,), torch.inf))
+        self.space_bounds: tuple[np.ndarray, np.ndarray] | None = None
+        """Raw (low, high) of the observation space, for ``model.imagined_state_bounds = "space"``."""
 
     # ------------------------------------------------------------------ normalization
     def update_normalizers(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray) -> None:
@@ -117,9 +119,16 @@ class EnsembleDynamics(nn.Module):
             mean = norm.mean if norm.count else np.zeros(norm.size)
             getattr(self, f"{name}_mean").copy_(torch.as_tensor(mean, dtype=torch.float32, device=device))
             getattr(self, f"{name}_std").copy_(torch.as_tensor(norm.std, dtype=torch.float32, device=device))
-        if self.obs_norm.count:
-            low = (self.obs_norm.low - self.obs_norm.mean) / self.obs_norm.std
-            high = (self.obs_norm.high - self.obs_norm.mean) / self.obs_norm.std
+        bounds = self.config.imagined_state_bounds
+        raw: tuple[np.ndarray, np.ndarray] | None = None
+        if bounds == "seen" and self.obs_norm.count:
+            raw = (self.obs_norm.low, self.obs_norm.high)
+        elif bounds == "space" and self.space_bounds is not None:
+            raw = self.space_bounds
+        if raw is not None:
+            mean = self.obs_norm.mean if self.obs_norm.count else np.zeros(self.obs_size)
+            low = (raw[0] - mean) / self.obs_norm.std
+            high = (raw[1] - mean) / self.obs_norm.std
             self.state_low.copy_(torch.as_tensor(low, dtype=torch.float32, device=device))
             self.state_high.copy_(torch.as_tensor(high, dtype=torch.float32, device=device))
 
