@@ -363,3 +363,25 @@ def test_the_normalized_scale_divides_the_expected_return_by_the_reward_std() ->
     torch.testing.assert_close(values["raw"][0], w * values["raw"][1], rtol=1e-4, atol=1e-3)
     torch.testing.assert_close(values["normalized"][0], w * values["normalized"][1] / std, rtol=1e-4, atol=1e-3)
     assert abs(std - 1.0) > 0.2  # the two scales differ here
+
+
+@pytest.mark.slow
+def test_on_a_sparse_goal_behind_an_action_cost_the_ai_agent_finds_it_and_the_non_intrinsic_does_not(
+    tmp_path: Path,
+) -> None:
+    from .toy_env import SPARSE_ENV_ID
+
+    def first_success(intrinsic: bool, seed: int) -> int | None:
+        config = small_config(intrinsic=intrinsic, seed=seed)
+        config.objective.reward_scale, config.objective.reward_weight = "normalized", 10.0  # type: ignore[assignment]
+        config.model.imagined_state_bounds = "space"  # type: ignore[assignment]
+        out = tmp_path / f"{intrinsic}-{seed}"
+        rows = run(RunConfig(SPARSE_ENV_ID, episodes=4, out=out, eval_every=100, eval_episodes=1), config)
+        return next((int(r["episode"]) + 1 for r in rows if r["success"] > 0), None)
+
+    # Measured (benchmarks/toy_sparse_goal.py): the ai agent reaches the far wall in episode 3 on seeds 0-2;
+    # the non-intrinsic agent, which only sees the action cost, never leaves the start.
+    for seed in (0, 1):
+        found = first_success(True, seed)
+        assert found is not None and found <= 4, f"seed {seed}: no success in 4 episodes"
+        assert first_success(False, seed) is None
