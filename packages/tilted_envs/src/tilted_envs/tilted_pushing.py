@@ -204,40 +204,10 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         default_camera_config: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        utils.EzPickle.__init__(
-            self,
-            layout,
-            table_inclination,
-            ball_radius,
-            ball_mass,
-            ball_friction,
-            table_friction,
-            finger_friction,
-            ball_drag_linear,
-            ball_drag_quadratic,
-            finger_size,
-            finger_height,
-            finger_limits,
-            finger_rotation,
-            max_speed,
-            max_yaw,
-            max_yaw_rate,
-            ball_velocity_scale,
-            action_weight,
-            ball_start_x_range,
-            ball_start_y,
-            finger_start_offset,
-            control_dt,
-            physics_dt,
-            terminate_when_trapped,
-            render_mode,
-            width,
-            height,
-            camera_id,
-            camera_name,
-            default_camera_config,
-            **kwargs,
-        )
+        # Every argument, by name, so that pickling rebuilds the same env (the first statement: locals() holds
+        # exactly the arguments here).
+        arguments = {k: v for k, v in locals().items() if k not in ("self", "kwargs", "__class__")}
+        utils.EzPickle.__init__(self, **arguments, **kwargs)
         if kwargs:
             raise TypeError(f"TiltedPushingEnv got unexpected arguments {sorted(kwargs)}")
         if render_mode == "human" and sys.platform.startswith("linux") and not _has_display():
