@@ -189,3 +189,23 @@ def test_padded_steps_do_not_count_in_the_loss() -> None:
     assert loss(obs, act, rew) == loss(garbage_o, garbage_a, garbage_r)
     # Full windows give no mask (the original's loss, unchanged).
     assert buffer.sample_windows(2, 5, np.random.default_rng(1))[3] is None
+
+
+@pytest.mark.parametrize("bounds", ["seen", "space", "none"])
+def test_imagined_states_are_clipped_where_the_config_says(bounds: str) -> None:
+    import gymnasium as gym
+
+    from ai_agent import Agent, make_config
+
+    config = make_config("fast", [f"model.imagined_state_bounds={bounds}"])
+    space = gym.spaces.Box(np.array([-2.0, -np.inf], np.float32), np.array([3.0, np.inf], np.float32))
+    agent = Agent(space, gym.spaces.Box(-1.0, 1.0, (1,), np.float32), config)
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-0.5, 0.5, (40, 2))
+    agent.dynamics.update_normalizers(obs, rng.uniform(-1, 1, (40, 1)), rng.normal(size=40))
+    d = agent.dynamics
+    raw_low = {"seen": obs.min(axis=0), "space": np.array([-2.0, -np.inf]), "none": np.full(2, -np.inf)}[bounds]
+    raw_high = {"seen": obs.max(axis=0), "space": np.array([3.0, np.inf]), "none": np.full(2, np.inf)}[bounds]
+    mean, std = d.obs_mean.numpy().astype(np.float64), d.obs_std.numpy().astype(np.float64)
+    np.testing.assert_allclose(d.state_low.numpy(), (raw_low - mean) / std, rtol=1e-5)
+    np.testing.assert_allclose(d.state_high.numpy(), (raw_high - mean) / std, rtol=1e-5)
