@@ -39,6 +39,7 @@ __all__ = [
     "evaluation_seeds",
     "log_scalars",
     "read_metrics",
+    "rollout",
     "run",
     "run_episode",
     "tensorboard_writer",
@@ -116,6 +117,35 @@ def evaluate(
     return float(np.mean([r[0] for r in results])), float(np.mean([r[1] for r in results]))
 
 
+def rollout(
+    env: gym.Env,
+    policy: Callable[[Any], Any],
+    seed: int,
+    on_step: Callable[[dict[str, Any]], None] | None = None,
+    on_transition: Callable[[Any, Any, float, Any], None] | None = None,
+) -> tuple[float, bool, int]:
+    """One episode of ``policy(observation) -> action`` from ``env.reset(seed=seed)``: (return, success, steps).
+
+    The one episode loop of the packages (the agent's, the bench's SAC evaluations): ``on_transition(obs,
+    action, reward, next_obs)`` sees every transition, ``on_step(info)`` every step's info (e.g. to record
+    task-specific quantities); success is ``info["is_success"]`` at some step.
+    """
+    obs, _ = env.reset(seed=seed)
+    total, success, steps, done = 0.0, False, 0, False
+    while not done:
+        action = policy(obs)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        if on_transition is not None:
+            on_transition(obs, action, float(reward), next_obs)
+        total += float(reward)
+        success |= bool(info.get("is_success", False))
+        if on_step is not None:
+            on_step(info)
+        steps += 1
+        obs, done = next_obs, terminated or truncated
+    return total, success, steps
+
+
 def run_episode(
     env: gym.Env,
     agent: Agent,
@@ -123,22 +153,15 @@ def run_episode(
     evaluation: bool = False,
     on_step: Callable[[dict[str, Any]], None] | None = None,
 ) -> tuple[float, bool, int, dict[str, float]]:
-    """One episode; returns (return, success, steps, the agent's end-of-episode statistics).
+    """One episode of the agent (``rollout`` with ``act`` and ``observe``); returns (return, success, steps,
+    the agent's end-of-episode statistics)."""
 
-    ``on_step(info)`` sees every step's ``info`` (e.g. to record task-specific quantities).
-    """
-    obs, _ = env.reset(seed=seed)
-    total, success, steps, done = 0.0, False, 0, False
-    while not done:
-        action = agent.act(obs, evaluation=evaluation)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        agent.observe(obs, action, float(reward), next_obs, evaluation=evaluation)
-        total += float(reward)
-        success |= bool(info.get("is_success", False))
-        if on_step is not None:
-            on_step(info)
-        steps += 1
-        obs, done = next_obs, terminated or truncated
+    def observe(obs: Any, action: Any, reward: float, next_obs: Any) -> None:
+        agent.observe(obs, action, reward, next_obs, evaluation=evaluation)
+
+    total, success, steps = rollout(
+        env, lambda obs: agent.act(obs, evaluation=evaluation), seed, on_step=on_step, on_transition=observe
+    )
     return total, success, steps, agent.end_episode(evaluation=evaluation)
 
 

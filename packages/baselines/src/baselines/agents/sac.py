@@ -28,6 +28,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from ai_agent.loop import rollout
 from baselines.agents.base import EpisodeResult
 from baselines.config import HERConfig, SACConfig
 
@@ -137,23 +138,20 @@ class SACTrainer:
     def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
         size = self.render_size
         env = gym.make(self.eval_task, render_mode="rgb_array", width=size, height=size) if render else self.env
-        obs, _ = env.reset(seed=seed)
-        total, success, steps, done = 0.0, False, 0, False
         positions: list[np.ndarray] = []
         frames: list[np.ndarray] = []
-        while not done:
-            action, _ = self.model.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action)
-            total += float(reward)
-            success |= _in_target(info)
+        reached = [False]
+
+        def on_step(info: dict[str, Any]) -> None:
             positions.append(np.asarray(info["ball_position"]))
+            reached[0] |= _in_target(info)  # the task's target, also when the env's goal is another
             if render:
                 frames.append(np.asarray(env.render()))
-            steps += 1
-            done = terminated or truncated
+
+        total, _, steps = rollout(env, lambda obs: self.model.predict(obs, deterministic=True)[0], seed, on_step)
         if render:
             env.close()
-        return EpisodeResult(total, success, steps, positions, frames=frames)
+        return EpisodeResult(total, reached[0], steps, positions, frames=frames)
 
     def save(self, folder: Path) -> None:
         self.model.save(folder / "sac.zip")
