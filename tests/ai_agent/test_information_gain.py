@@ -30,20 +30,24 @@ def _draw(means: torch.Tensor, sigma: float, n: int, gen: torch.Generator) -> to
     return means.unsqueeze(1) + sigma * torch.randn(means.shape[0], n, means.shape[1], generator=gen, dtype=means.dtype)
 
 
-def _reference(log_lik: np.ndarray, estimator: str) -> np.ndarray:
-    """The same formulas, one double loop per candidate, in float64."""
+def _reference(log_lik: np.ndarray, estimator: str, w: np.ndarray | None = None) -> np.ndarray:
+    """The same formulas, one double loop per candidate, in float64; ``w``: posterior log-weights of the
+    inner mixtures, normalized over each mixture (uniform when absent)."""
     e, _, n = log_lik.shape
+    w = np.zeros(e) if w is None else w
     out = np.zeros(n)
     for c in range(n):
         total = 0.0
         for i in range(e):
             if estimator == "lautum":
-                marginal = math.log(sum(math.exp(log_lik[k, i, c]) for k in range(e)) / e)
+                z = sum(math.exp(w[k]) for k in range(e))
+                marginal = math.log(sum(math.exp(w[k]) / z * math.exp(log_lik[k, i, c]) for k in range(e)))
                 for j in range(e):
                     total += (marginal - log_lik[j, i, c]) / e
             else:
                 others = [j for j in range(e) if estimator == "mi_own" or j != i]
-                inner = math.log(sum(math.exp(log_lik[j, i, c]) for j in others) / len(others))
+                z = sum(math.exp(w[j]) for j in others)
+                inner = math.log(sum(math.exp(w[j]) / z * math.exp(log_lik[j, i, c]) for j in others))
                 total += log_lik[i, i, c] - inner
         out[c] = total / e
     return out
@@ -125,26 +129,6 @@ def test_bad_inputs() -> None:
         mutual_information(torch.zeros(2, 3, 3))
 
 
-def _weighted_reference(log_lik: np.ndarray, w: np.ndarray, estimator: str) -> np.ndarray:
-    """The posterior-weighted estimators, one double loop per candidate: inner weights normalized."""
-    e, _, n = log_lik.shape
-    out = np.zeros(n)
-    for c in range(n):
-        total = 0.0
-        for i in range(e):
-            if estimator == "lautum":
-                z = sum(math.exp(w[k]) for k in range(e))
-                marginal = math.log(sum(math.exp(w[k]) / z * math.exp(log_lik[k, i, c]) for k in range(e)))
-                total += sum(marginal - log_lik[j, i, c] for j in range(e)) / e
-            else:
-                inner = [j for j in range(e) if estimator == "mi_own" or j != i]
-                z = sum(math.exp(w[j]) for j in inner)
-                mixture = sum(math.exp(w[j]) / z * math.exp(log_lik[j, i, c]) for j in inner)
-                total += log_lik[i, i, c] - math.log(mixture)
-        out[c] = total / e
-    return out
-
-
 @pytest.mark.parametrize("estimator", ["mi_loo", "mi_own", "lautum"])
 def test_posterior_weighted_estimators_equal_a_double_loop_and_rank_as_the_original(estimator: str) -> None:
     gen = torch.Generator().manual_seed(4)
@@ -156,7 +140,7 @@ def test_posterior_weighted_estimators_equal_a_double_loop_and_rank_as_the_origi
     else:
         loo = estimator == "mi_loo"
         got, original = mutual_information(ll, loo, w), mutual_information(ll + w.view(-1, 1, 1), loo)
-    np.testing.assert_allclose(got.numpy(), _weighted_reference(ll.numpy(), w.numpy(), estimator), rtol=1e-10)
+    np.testing.assert_allclose(got.numpy(), _reference(ll.numpy(), estimator, w.numpy()), rtol=1e-10)
     # The original's form (weights added to the rows) differs by a constant: the same ranking for CEM.
     shift = (original - got).numpy()
     np.testing.assert_allclose(shift, shift[0], rtol=0, atol=1e-9)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import torch
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.monitor import Monitor
@@ -19,6 +20,7 @@ from baselines.config import HERConfig, SACConfig, agent_config, make_bench_conf
 
 TASK = "TiltedPushing-v0"
 SMALL = SACConfig(learning_starts=30, buffer_size=1_000, batch_size=16, net_arch=(16, 16))
+SMALL_HER = HERConfig(learning_starts=30, buffer_size=1_000, batch_size=16, net_arch=(16, 16))
 
 
 def _params(model: SAC) -> list[torch.Tensor]:
@@ -51,17 +53,20 @@ def test_episode_wise_training_equals_one_long_sb3_learn() -> None:
         assert torch.equal(a, b)
 
 
-def test_save_and_load_continue_bit_for_bit(tmp_path: Path) -> None:
-    straight = SACTrainer(TASK, SMALL, seed=1, total_steps=1_000)
+@pytest.mark.parametrize("her", [False, True], ids=["sac", "sac-her"])
+def test_save_and_load_continue_bit_for_bit(tmp_path: Path, her: bool) -> None:
+    config = SMALL_HER if her else SMALL
+    straight = SACTrainer(TASK, config, seed=1, total_steps=1_000)
     expected = [straight.train_episode(1 + e).ret for e in range(4)]
 
-    first = SACTrainer(TASK, SMALL, seed=1, total_steps=1_000)
+    first = SACTrainer(TASK, config, seed=1, total_steps=1_000)
     got = [first.train_episode(1 + e).ret for e in range(2)]
     first.save(tmp_path)
     torch.manual_seed(999)  # whatever happens between the kill and the restart
     np.random.seed(999)
-    second = SACTrainer(TASK, SMALL, seed=1, total_steps=1_000)
+    second = SACTrainer(TASK, config, seed=1, total_steps=1_000)
     second.load(tmp_path)
+    assert isinstance(second.model.replay_buffer, HerReplayBuffer) == her
     got += [second.train_episode(1 + e).ret for e in range(2, 4)]
     assert got == expected
     for a, b in zip(_params(straight.model), _params(second.model), strict=True):
@@ -92,9 +97,6 @@ def test_mpc_trainer_records_positions_and_renders() -> None:
     assert shown.stats["planning_hz"] > 0
 
 
-SMALL_HER = HERConfig(learning_starts=30, buffer_size=1_000, batch_size=16, net_arch=(16, 16))
-
-
 def test_sac_her_trains_on_goals_relabels_and_measures_the_real_target() -> None:
     trainer = SACTrainer(TASK, SMALL_HER, seed=4, total_steps=1_000)
     assert isinstance(trainer.model.replay_buffer, HerReplayBuffer)
@@ -113,23 +115,6 @@ def test_sac_her_trains_on_goals_relabels_and_measures_the_real_target() -> None
     evaluation = trainer.evaluate(1_000_000)
     assert evaluation.steps == 30 and not evaluation.success
     assert np.array_equal(trainer.env.unwrapped.desired_goal, trainer.env.unwrapped.layout.target_center)
-
-
-def test_sac_her_save_and_load_continue_bit_for_bit(tmp_path: Path) -> None:
-    straight = SACTrainer(TASK, SMALL_HER, seed=1, total_steps=1_000)
-    expected = [straight.train_episode(1 + e).ret for e in range(4)]
-    first = SACTrainer(TASK, SMALL_HER, seed=1, total_steps=1_000)
-    got = [first.train_episode(1 + e).ret for e in range(2)]
-    first.save(tmp_path)
-    torch.manual_seed(999)
-    np.random.seed(999)
-    second = SACTrainer(TASK, SMALL_HER, seed=1, total_steps=1_000)
-    second.load(tmp_path)
-    assert isinstance(second.model.replay_buffer, HerReplayBuffer)
-    got += [second.train_episode(1 + e).ret for e in range(2, 4)]
-    assert got == expected
-    for a, b in zip(_params(straight.model), _params(second.model), strict=True):
-        assert torch.equal(a, b)
 
 
 def test_sac_her_reports_the_task_return_which_is_the_goal_return_for_the_target_goal() -> None:

@@ -20,7 +20,8 @@ DEFAULT_PRESET = "fast"
 """The CLI's preset, the same as ``Agent``'s default."""
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
+    """argparse type: a positive integer, or the parser's one-line error naming the value."""
     try:
         value = int(text)
     except ValueError:
@@ -42,18 +43,18 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     train.add_argument("--env", required=True, help="any registered id with Box spaces, e.g. Pendulum-v1")
-    train.add_argument("--episodes", type=_positive_int, default=15)
+    train.add_argument("--episodes", type=positive_int, default=15)
     train.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help="default: %(default)s")
     train.add_argument("--agent", default="ai", choices=AGENTS, help="non-intrinsic: information term off")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--out", type=Path, required=True)
-    train.add_argument("--eval-every", type=_positive_int, default=5)
+    train.add_argument("--eval-every", type=positive_int, default=5)
     train.add_argument(
-        "--eval-episodes", type=_positive_int, default=5, help="episodes per evaluation (default: %(default)s)"
+        "--eval-episodes", type=positive_int, default=5, help="episodes per evaluation (default: %(default)s)"
     )
     train.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
-    train.add_argument("--threads", type=_positive_int, default=None, help="torch threads (default: torch's choice)")
-    train.add_argument("--max-episode-steps", type=_positive_int, default=None)
+    train.add_argument("--threads", type=positive_int, default=None, help="torch threads (default: torch's choice)")
+    train.add_argument("--max-episode-steps", type=positive_int, default=None)
     train.add_argument(
         "--import",
         dest="imports",
@@ -77,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
         help="a run folder of `train` or of the bench, or a checkpoint file (checkpoint.pt, agent.pt)",
     )
     evaluate.add_argument("--env", help="the env id (default: the one recorded in the run's config.json)")
-    evaluate.add_argument("--episodes", type=_positive_int, default=10)
+    evaluate.add_argument("--episodes", type=positive_int, default=10)
     evaluate.add_argument("--seed", type=int, default=3_000_000, help="episode k resets with seed + k")
     evaluate.add_argument("--record", type=Path, help="write the first episode as a GIF")
     evaluate.add_argument("--human", action="store_true", help="watch in the env's viewer (needs a display)")
@@ -127,6 +128,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.human and not os.environ.get("DISPLAY"):
         parser.error("--human needs a display (DISPLAY is not set); use --record out.gif instead")
     frames: list[np.ndarray] = []
+    fps = 4.0
     try:
         agent = Agent.load(checkpoint, env=env_id)
         if args.record is not None:
@@ -140,6 +142,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         mode = "human" if args.human else "rgb_array" if args.record is not None and k == 0 else None
         env = gym.make(env_id, render_mode=mode) if mode else gym.make(env_id)
         on_step = (lambda info, env=env: frames.append(env.render())) if mode == "rgb_array" else None
+        fps = float(env.metadata.get("render_fps", fps)) if mode == "rgb_array" else fps
         ret, success, _, _ = run_episode(env, agent, args.seed + k, evaluation=True, on_step=on_step)
         env.close()
         returns.append(ret)
@@ -147,7 +150,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.record is not None and frames:
         from ai_agent.files import write_gif
 
-        write_gif(frames, args.record, fps=gym.make(env_id).metadata.get("render_fps", 30))
+        write_gif(frames, args.record, fps=fps)
     std = float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0
     last_seed = args.seed + len(returns) - 1
     print(

@@ -366,5 +366,6 @@ def describe_keys(config: Any, prefix: str = "") -> list[str]:
         if dataclasses.is_dataclass(value):
             lines += describe_keys(value, f"{prefix}{f.name}.")
         else:
-            lines.append(f"  {prefix}{f.name} = {value!r}: {docs.get(f.name, '')}".rstrip(": "))
+            doc = docs.get(f.name)
+            lines.append(f"  {prefix}{f.name} = {value!r}" + (f": {doc}" if doc else ""))
     return lines

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from ai_agent.cli import positive_int
+
 __all__ = ["evaluate_run", "load_trainer", "main"]
 
 
@@ -90,26 +92,16 @@ def evaluate_run(
     }
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
-    return value
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="python -m baselines.evaluate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("run", type=Path, help="a bench run folder: <bench>/<task>/<agent>/seed<k>")
-    parser.add_argument("--episodes", type=_positive_int, default=10)
+    parser.add_argument("--episodes", type=positive_int, default=10)
     parser.add_argument("--seed", type=int, default=3_000_000, help="episode k resets with seed + k")
     parser.add_argument("--record", type=Path, help="write the first episode as a GIF")
     parser.add_argument("--human", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
-    parser.add_argument("--size", type=_positive_int, default=480, help="GIF frame width and height in pixels")
+    parser.add_argument("--size", type=positive_int, default=480, help="GIF frame width and height in pixels")
     args = parser.parse_args(argv)
     if args.human and not os.environ.get("DISPLAY"):
         parser.error("--human needs a display (DISPLAY is not set); use --record out.gif instead")

@@ -194,8 +194,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     if job.record_gif:
         result = trainer.evaluate(job.seed + 2_000_000, render=True)
-        frames = result.frames
-        write_gif(frames, folder / "eval.gif", fps=4)
+        write_gif(result.frames, folder / "eval.gif", fps=4)
         summary["gif_return"], summary["gif_success"] = result.ret, result.success
     trainer.close()
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})

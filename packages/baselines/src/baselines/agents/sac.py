@@ -83,10 +83,9 @@ class SACTrainer:
     def __init__(self, task: str, config: SACConfig, seed: int, total_steps: int, render_size: int = 320) -> None:
         self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
         self.her = isinstance(config, HERConfig)
-        if self.her:
+        if isinstance(config, HERConfig):
             from tilted_envs import GOAL_TASKS
 
-            assert isinstance(config, HERConfig)
             if task not in GOAL_TASKS:
                 raise ValueError(f"sac-her needs a task with a goal-conditioned form ({', '.join(GOAL_TASKS)})")
             self.eval_task, train_env = GOAL_TASKS[task], gym.make(GOAL_TASKS[task], goal=config.goal)
