@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -276,7 +277,7 @@ def test_episodes_shorter_than_the_training_window_train(tmp_path: Path, env_id:
 
 def test_agent_load_reads_the_loop_checkpoint_and_the_cli_evaluates_it(tmp_path: Path) -> None:
     run(RunConfig(ENV_ID, episodes=2, out=tmp_path, eval_every=5), small_config())
-    agent = Agent.load(tmp_path / "checkpoint.pt")  # the loop's format, spaces included
+    agent = Agent.load(tmp_path / "checkpoint" / "agent.pt")  # the run folder's agent file, spaces included
     assert agent.episodes_seen == 2 and agent.observation_space.shape == (2,)
     with pytest.raises(ValueError, match="not an agent checkpoint"):
         torch.save({"rows": []}, tmp_path / "other.pt")
@@ -294,6 +295,20 @@ def test_agent_load_reads_the_loop_checkpoint_and_the_cli_evaluates_it(tmp_path:
     assert "Pendulum-v1" in result.stdout and "over 2 episodes (seeds 3000000..3000001)" in result.stdout
     result = subprocess.run([*evaluate[:5], str(tmp_path / "nothing")], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 2 and "does not exist" in result.stderr
+
+
+def test_a_one_file_checkpoint_of_the_old_loop_resumes_as_a_checkpoint_folder(tmp_path: Path) -> None:
+    straight = run(RunConfig(ENV_ID, episodes=3, out=tmp_path / "straight", eval_every=2), small_config())
+    old = tmp_path / "old"
+    run(RunConfig(ENV_ID, episodes=2, out=old, eval_every=2), small_config())
+    # What the loop wrote before every run shared the folder format: the agent (with its spaces) beside the rows.
+    state = torch.load(old / "checkpoint" / "runner.pt", weights_only=False)
+    state["agent"] = torch.load(old / "checkpoint" / "agent.pt", weights_only=False)
+    torch.save(state, old / "checkpoint.pt")
+    shutil.rmtree(old / "checkpoint")
+    resumed = run(RunConfig(ENV_ID, episodes=3, out=old, eval_every=2), small_config())
+    assert _strip(resumed) == _strip(straight)
+    assert not (old / "checkpoint.pt").exists() and (old / "checkpoint" / "runner.pt").exists()
 
 
 def test_evaluations_average_several_seeded_episodes(tmp_path: Path) -> None:

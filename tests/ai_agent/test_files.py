@@ -1,13 +1,14 @@
-"""The one atomic-write helper: all or nothing, suffix kept, nothing left behind on failure."""
+"""The atomic-write helpers (a file, a checkpoint folder): all or nothing, nothing left behind on failure."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ai_agent.files import atomic_write, atomic_write_text
+from ai_agent.files import atomic_write, atomic_write_text, replace_folder
 
 
 def test_a_write_replaces_the_file_and_leaves_no_temporary(tmp_path: Path) -> None:
@@ -51,3 +52,24 @@ def test_write_gif_writes_every_frame_at_the_given_rate(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no frames"):
         write_gif([], tmp_path / "empty.gif", fps=4)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episode.gif"]
+
+
+def test_a_folder_is_replaced_whole_or_not_at_all(tmp_path: Path) -> None:
+    target = tmp_path / "checkpoint"
+
+    def fill(text: str, fail: bool = False) -> Callable[[Path], None]:
+        def write(folder: Path) -> None:
+            (folder / "agent.pt").write_text(text)
+            if fail:
+                raise OSError("disk full")
+            (folder / "runner.pt").write_text(text)
+
+        return write
+
+    replace_folder(target, fill("first"))
+    replace_folder(target, fill("second"))
+    assert {p.name: p.read_text() for p in target.iterdir()} == {"agent.pt": "second", "runner.pt": "second"}
+    with pytest.raises(OSError, match="disk full"):
+        replace_folder(target, fill("third", fail=True))
+    assert {p.name: p.read_text() for p in target.iterdir()} == {"agent.pt": "second", "runner.pt": "second"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint"]  # no .tmp or .old left behind

@@ -39,7 +39,7 @@ def test_episode_wise_training_equals_one_long_sb3_learn() -> None:
     trainer = SACTrainer(TASK, SMALL, seed=3, total_steps=1_000)
     results = [trainer.train_episode(3 + e) for e in range(3)]
     assert [r.steps for r in results] == [30, 30, 30]
-    assert all(len(r.positions) == 30 for r in results)
+    assert all(len(r.infos) == 30 and "ball_position" in r.infos[0] for r in results)
 
     env = DummyVecEnv([lambda: SeededResets(Monitor(gym.make(TASK)), 3)])
     reference = SAC(
@@ -81,7 +81,7 @@ def test_deterministic_evaluation_does_not_disturb_training() -> None:
     b = SACTrainer(TASK, SMALL, seed=2, total_steps=1_000)
     b.train_episode(2)
     evaluation = b.evaluate(1_000_000)
-    assert evaluation.steps == 30 and len(evaluation.positions) == 30
+    assert evaluation.steps == 30 and len(evaluation.infos) == 30
     assert b.train_episode(3).ret == expected
 
 
@@ -89,9 +89,10 @@ def test_mpc_trainer_records_positions_and_renders() -> None:
     config = make_bench_config("smoke")
     trainer = MPCTrainer(TASK, agent_config(config, "ai", 0), render_size=64)
     result = trainer.train_episode(0)
-    assert result.steps == 30 and len(result.positions) == 30
-    assert result.positions[0].shape == (2,)
-    trainer.train_episode(1)
+    assert result.steps == 30 and len(result.infos) == 30
+    assert np.asarray(result.infos[0]["ball_position"]).shape == (2,)
+    second = trainer.train_episode(1)  # the model trained on episode 0 predicts episode 1 before training on it
+    assert all(0 < second.stats[k] < 1.0 for k in ("model_error_1step_m", "model_error_horizon_m"))  # metres
     shown = trainer.evaluate(5, render=True)
     assert len(shown.frames) == 30 and shown.frames[0].shape == (64, 64, 3)
     assert shown.stats["planning_hz"] > 0

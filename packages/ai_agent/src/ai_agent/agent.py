@@ -343,11 +343,11 @@ class Agent:
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None, env: Any = None) -> Agent:
-        """An agent from ``save``'s file (the bench's ``checkpoint/agent.pt``) or from the loop's and the CLI's
-        ``checkpoint.pt``. A loop checkpoint written before it recorded the spaces needs ``env`` (an env of
-        the task, or its id) for them."""
+        """An agent from ``save``'s file (a run's ``checkpoint/agent.pt``) or from the one-file
+        ``checkpoint.pt`` the loop wrote before. One written before the loop recorded the spaces needs ``env``
+        (an env of the task, or its id) for them."""
         state = torch.load(Path(path), map_location=device or "cpu", weights_only=False)
-        if "agent" in state and "config" not in state:  # the loop's checkpoint: the agent beside its rows
+        if "agent" in state and "config" not in state:  # the loop's old one-file checkpoint: the agent beside its rows
             state = state["agent"]
         if "config" not in state:
             raise ValueError(f"{path} is not an agent checkpoint (no agent config in it)")

@@ -13,7 +13,7 @@ import gymnasium as gym
 import torch
 
 from ai_agent.config import PRESETS, describe_keys, make_config
-from ai_agent.loop import RunConfig, run
+from ai_agent.loop import RunConfig, find_checkpoint, run
 
 AGENTS = ("ai", "non-intrinsic")
 DEFAULT_PRESET = "fast"
@@ -75,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
         "--checkpoint",
         type=Path,
         required=True,
-        help="a run folder of `train` or of the bench, or a checkpoint file (checkpoint.pt, agent.pt)",
+        help="a run folder of `train` or of the bench, or an agent file (checkpoint/agent.pt)",
     )
     evaluate.add_argument("--env", help="the env id (default: the one recorded in the run's config.json)")
     evaluate.add_argument("--episodes", type=positive_int, default=10)
@@ -92,10 +92,11 @@ def _find_checkpoint(path: Path) -> tuple[Path, str | None]:
 
     folder = path if path.is_dir() else path.parent
     if path.is_dir():
-        candidates = [path / "checkpoint.pt", path / "checkpoint" / "agent.pt", path / "checkpoint.old" / "agent.pt"]
+        # The run folder format of every run; checkpoint.pt is what `train` wrote before it.
+        candidates = [path / "checkpoint" / "agent.pt", path / "checkpoint.old" / "agent.pt", path / "checkpoint.pt"]
         found = next((c for c in candidates if c.exists()), None)
         if found is None:
-            raise ValueError(f"{path} holds no checkpoint (checkpoint.pt or checkpoint/agent.pt)")
+            raise ValueError(f"{path} holds no checkpoint (checkpoint/agent.pt)")
         path = found
     elif not path.exists():
         raise ValueError(f"--checkpoint {path} does not exist")
@@ -112,7 +113,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import numpy as np
 
     from ai_agent.agent import Agent
-    from ai_agent.loop import run_episode
+    from ai_agent.episodes import run_episode
 
     try:
         checkpoint, recorded = _find_checkpoint(args.checkpoint)
@@ -238,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = run(run_config, config, progress, on_step)
     except (ValueError, TypeError) as e:  # bad spaces or settings, found when the env and agent are built
         bar.close()
-        if fresh and out.is_dir() and not (out / "checkpoint.pt").exists():
+        if fresh and out.is_dir() and find_checkpoint(out) is None:
             shutil.rmtree(out)  # leave no half-made run folder behind
         parser.error(str(e))
     bar.close()

@@ -1,7 +1,8 @@
 """Files written all or nothing, so that a run killed at any moment leaves the old file or the new one.
 
-One helper for every file the packages write while a run may be interrupted (checkpoints, metrics,
-progress, visitation maps, GIFs, reports), and the one GIF writer of the agent's and the bench's commands.
+One helper for every file the packages write while a run may be interrupted (metrics, progress,
+visitation maps, GIFs, reports), one for the checkpoint folder, and the one GIF writer of the agent's and
+the bench's commands.
 It lives in ``ai_agent`` because both the loop and the bench (``baselines`` depends on ``ai_agent``, never
 the reverse) need it; the env package writes nothing during training.
 """
@@ -10,11 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_write", "atomic_write_text", "write_gif"]
+__all__ = ["atomic_write", "atomic_write_text", "replace_folder", "write_gif"]
 
 
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> None:
@@ -35,12 +37,45 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    _sync_directory(path.parent)
+
+
+def replace_folder(folder: str | Path, fill: Callable[[Path], Any]) -> None:
+    """Replace ``folder`` with what ``fill(tmp)`` writes into a fresh ``<folder>.tmp``, never leaving less.
+
+    A folder cannot be renamed over another in one step, so the old one is first renamed to
+    ``<folder>.old`` and removed only once the new one is in place: a reader that finds no ``folder`` finds
+    the previous one at ``<folder>.old`` (``fill`` should write its completion marker last). If ``fill``
+    raises, ``folder`` is untouched.
+    """
+    final = Path(folder)
+    tmp, old = final.with_name(f"{final.name}.tmp"), final.with_name(f"{final.name}.old")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        fill(tmp)
+        for path in tmp.rglob("*"):  # on disk before the rename makes them the checkpoint
+            if path.is_file():
+                with open(path, "rb+") as f:
+                    os.fsync(f.fileno())
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if final.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        final.rename(old)
+    tmp.rename(final)
+    _sync_directory(final.parent)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _sync_directory(directory: Path) -> None:
     with contextlib.suppress(OSError):  # not every file system lets a directory be opened and synced
-        directory = os.open(path.parent, os.O_RDONLY)
+        handle = os.open(directory, os.O_RDONLY)
         try:
-            os.fsync(directory)
+            os.fsync(handle)
         finally:
-            os.close(directory)
+            os.close(handle)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

@@ -1,26 +1,34 @@
-"""Run an agent on any Gymnasium environment: episodes, evaluations, metrics, checkpoints, resume.
+"""The run loop every agent goes through: episodes, evaluations, metrics, checkpoints, resume.
 
-Per training episode the loop writes one row of ``metrics.csv`` (and TensorBoard scalars when
-``tensorboard`` is installed): return, success (from ``info["is_success"]`` when the env reports it),
-evaluation return and success (every ``eval_every`` episodes, intrinsic term off), planning rate and
-time, fitting time and model loss. After every episode it checkpoints the agent, the episode index and
-the metrics so far, atomically; ``run`` on the same ``out`` folder resumes from there, and its metrics
-then equal those of an uninterrupted run with the same seed (every episode resets the env with
-``seed + episode``, and the agent's random generators are part of the checkpoint).
+``run_loop`` trains any :class:`~ai_agent.episodes.Learner` (this package's agent, the bench's SAC, a
+scripted policy) for a number of episodes in an ``out`` folder::
+
+    metrics.csv              one row per training episode (METRIC_FIELDS, plus the caller's columns)
+    tensorboard/             the same metrics as TensorBoard scalars (when tensorboard is installed)
+    checkpoint/              the learner's files + runner.pt (rows, counters, recorders), replaced atomically
+
+Episode ``e`` resets the env with ``seed + e``; before every episode ``e`` with ``(e + 1) % eval_every ==
+0`` (once the learner's random episodes are over) it runs ``eval_episodes`` evaluation episodes from
+``evaluation_seeds`` and records their mean return and success rate. Every ``checkpoint_every`` episodes
+(and after the last) it writes the metrics and the checkpoint; ``run_loop`` on the same folder resumes
+from there, and its metrics then equal those of an uninterrupted run (the learner's random generators are
+part of its checkpoint). :class:`Recorder` objects add their own columns and state (the bench's
+visitation grid).
+
+``run`` is this package's front end (``python -m ai_agent train``): an env id and an ``AgentConfig``,
+the run's settings recorded in ``config.json`` and checked on resume.
 """
 
 from __future__ import annotations
 
 import csv
-import functools
-import itertools
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -28,20 +36,36 @@ import torch
 
 from ai_agent.agent import Agent
 from ai_agent.config import AgentConfig
-from ai_agent.files import atomic_write
+from ai_agent.episodes import (
+    AGENT_FILE,
+    EVAL_SEED_OFFSET,
+    AgentLearner,
+    EpisodeResult,
+    Learner,
+    evaluation_seeds,
+    rollout,
+    run_episode,
+    step_counter,
+)
+from ai_agent.files import atomic_write, replace_folder
 
 __all__ = [
+    "CHECKPOINT",
     "DIAGNOSTIC_FIELDS",
     "EVAL_SEED_OFFSET",
     "METRIC_FIELDS",
+    "RUN_STATE",
+    "TIMING_FIELDS",
+    "Recorder",
     "RunConfig",
-    "evaluate",
     "evaluation_seeds",
+    "find_checkpoint",
     "log_scalars",
     "read_metrics",
     "rollout",
     "run",
     "run_episode",
+    "run_loop",
     "tensorboard_writer",
     "write_metrics",
 ]
@@ -73,104 +97,131 @@ METRIC_FIELDS = [
     "model_rmse_one_step",
     "model_rmse_horizon",
 ]
-CHECKPOINT = "checkpoint.pt"
+"""The metrics schema of every run: the loop's columns, then the learners' statistics (NaN where a learner
+has none, e.g. SAC's planning rate). Callers add their own columns after these (the bench: coverage...)."""
+TIMING_FIELDS = ("wall_s", "planning_hz", "planning_s", "fit_s")
+"""Columns that depend on the machine's speed; everything else is reproducible from the seed."""
+CHECKPOINT = "checkpoint"
+"""The checkpoint folder of a run (``<CHECKPOINT>.old`` while one replaces another)."""
+RUN_STATE = "runner.pt"
+"""The loop's file in a checkpoint folder, written last: a folder that holds it is complete."""
+LEGACY_CHECKPOINT = "checkpoint.pt"
+"""The one-file checkpoint ``run`` wrote before every run shared the folder format (read, then converted)."""
 
 
-@dataclass
-class RunConfig:
-    env_id: str
-    episodes: int
-    out: Path
-    seed: int = 0
-    eval_every: int = 10
-    """Evaluate (intrinsic term off) before every training episode e with (e + 1) % eval_every == 0."""
-    eval_episodes: int = 5
-    """Episodes per evaluation; ``eval_return`` is their mean return, ``eval_success`` their success rate."""
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    max_episode_steps: int | None = None
+class Recorder(Protocol):
+    """Adds columns to every metrics row and keeps state across a resume (e.g. a visitation grid)."""
+
+    @property
+    def name(self) -> str:
+        """Its key in the checkpoint's ``runner.pt``."""
+        ...
+
+    @property
+    def fields(self) -> Sequence[str]:
+        """The columns it writes (the caller's schema must name them)."""
+        ...
+
+    def record(self, episode: int, result: EpisodeResult, row: dict[str, Any]) -> None:
+        """Update from a finished training episode and write this episode's columns into ``row``."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
 
 
-EVAL_SEED_OFFSET = 1_000_000
-"""Evaluation episodes never share a reset seed with training episodes (``seed + e``, e < 10^6)."""
+def find_checkpoint(out: Path) -> Path | None:
+    """The run's latest complete checkpoint folder (``checkpoint/``, else ``checkpoint.old/``), or None."""
+    for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
+        if (out / name / RUN_STATE).exists():
+            return out / name
+    return None
 
 
-def evaluation_seeds(seed: int, episode: int, count: int) -> list[int]:
-    """The reset seeds of the ``count`` evaluation episodes before training episode ``episode``.
+def run_loop(
+    learner: Learner,
+    out: Path,
+    episodes: int,
+    seed: int = 0,
+    *,
+    eval_every: int = 10,
+    eval_episodes: int = 5,
+    checkpoint_every: int = 1,
+    fields: Sequence[str] = METRIC_FIELDS,
+    recorders: Sequence[Recorder] = (),
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    on_step: Callable[[str, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Train ``learner`` up to ``episodes`` episodes in ``out``, resuming from its checkpoint if it has one.
 
-    The first is ``seed + 1_000_000 + episode`` (what single-episode evaluations always used, so that runs
-    made with one evaluation episode stay reproducible); the k-th adds k * 10^7, beyond any episode index.
+    ``progress(row)`` is called after every episode with its metrics row, ``on_step(phase, step)`` at every
+    env step (phase ``"train"`` or ``"eval k/N"``), so a progress bar can move inside long episodes.
+    Returns every row of the run (the resumed ones included).
     """
-    return [seed + EVAL_SEED_OFFSET + episode + 10 * EVAL_SEED_OFFSET * k for k in range(count)]
+    for name, value in (("episodes", episodes), ("eval_every", eval_every), ("eval_episodes", eval_episodes)):
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value}")
+    if checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    missing = [f for r in recorders for f in r.fields if f not in fields]
+    if missing:
+        raise ValueError(f"the metrics fields do not name the recorders' columns {missing}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, Any]] = []
+    start, wall_offset, env_steps = 0, 0.0, 0
+    checkpoint = find_checkpoint(out)
+    if checkpoint is not None:
+        state = torch.load(checkpoint / RUN_STATE, weights_only=False)
+        learner.load(checkpoint)
+        for recorder in recorders:
+            recorder.load_state_dict(state[recorder.name])
+        rows, start = state["rows"], state["episode"] + 1
+        wall_offset, env_steps = state["wall_s"], state["env_steps"]
+    writer = tensorboard_writer(out)
+    started = time.perf_counter()
+    for episode in range(start, episodes):
+        row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
+        if episode >= learner.random_episodes and (episode + 1) % eval_every == 0:
+            seeds = evaluation_seeds(seed, episode, eval_episodes)
+            results = [
+                learner.evaluate(s, on_step=step_counter(f"eval {k + 1}/{len(seeds)}", on_step))
+                for k, s in enumerate(seeds)
+            ]
+            row["eval_return"] = float(np.mean([r.ret for r in results]))
+            row["eval_success"] = float(np.mean([r.success for r in results]))
+        result = learner.train_episode(seed + episode, on_step=step_counter("train", on_step))
+        env_steps += result.steps
+        row.update(result.stats)
+        row.update({"episode": episode, "return": result.ret, "success": float(result.success), "env_steps": env_steps})
+        row["wall_s"] = wall_offset + time.perf_counter() - started
+        for recorder in recorders:
+            recorder.record(episode, result, row)
+        rows.append({k: row.get(k, math.nan) for k in fields})
+        log_scalars(writer, rows[-1], episode)
+        if (episode + 1) % checkpoint_every == 0 or episode + 1 == episodes:
+            write_metrics(out / "metrics.csv", rows, list(fields))
+            if writer is not None:
+                writer.flush()
+            state = {
+                "rows": rows,
+                "episode": episode,
+                "wall_s": rows[-1]["wall_s"],
+                "env_steps": env_steps,
+                **{r.name: r.state_dict() for r in recorders},
+            }
 
+            def fill(folder: Path, state: dict[str, Any] = state) -> None:
+                learner.save(folder)
+                torch.save(state, folder / RUN_STATE)  # written last: a folder with runner.pt is complete
 
-def evaluate(
-    env: gym.Env, agent: Agent, seeds: list[int], on_step: Callable[[str, int], None] | None = None
-) -> tuple[float, float]:
-    """Mean return and success rate of evaluation episodes (information term off) from ``seeds``.
-
-    ``on_step(phase, step)`` is told of every step (phase ``"eval k/N"``), e.g. for a progress bar.
-    """
-    results = [
-        run_episode(env, agent, s, evaluation=True, on_step=_step_counter(f"eval {k + 1}/{len(seeds)}", on_step))
-        for k, s in enumerate(seeds)
-    ]
-    return float(np.mean([r[0] for r in results])), float(np.mean([r[1] for r in results]))
-
-
-def rollout(
-    env: gym.Env,
-    policy: Callable[[Any], Any],
-    seed: int,
-    on_step: Callable[[dict[str, Any]], None] | None = None,
-    on_transition: Callable[[Any, Any, float, Any], None] | None = None,
-) -> tuple[float, bool, int]:
-    """One episode of ``policy(observation) -> action`` from ``env.reset(seed=seed)``: (return, success, steps).
-
-    The one episode loop of the packages (the agent's, the bench's SAC evaluations): ``on_transition(obs,
-    action, reward, next_obs)`` sees every transition, ``on_step(info)`` every step's info (e.g. to record
-    task-specific quantities); success is ``info["is_success"]`` at some step.
-    """
-    obs, _ = env.reset(seed=seed)
-    total, success, steps, done = 0.0, False, 0, False
-    while not done:
-        action = policy(obs)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        if on_transition is not None:
-            on_transition(obs, action, float(reward), next_obs)
-        total += float(reward)
-        success |= bool(info.get("is_success", False))
-        if on_step is not None:
-            on_step(info)
-        steps += 1
-        obs, done = next_obs, terminated or truncated
-    return total, success, steps
-
-
-def run_episode(
-    env: gym.Env,
-    agent: Agent,
-    seed: int,
-    evaluation: bool = False,
-    on_step: Callable[[dict[str, Any]], None] | None = None,
-) -> tuple[float, bool, int, dict[str, float]]:
-    """One episode of the agent (``rollout`` with ``act`` and ``observe``); returns (return, success, steps,
-    the agent's end-of-episode statistics)."""
-
-    def observe(obs: Any, action: Any, reward: float, next_obs: Any) -> None:
-        agent.observe(obs, action, reward, next_obs, evaluation=evaluation)
-
-    total, success, steps = rollout(
-        env, lambda obs: agent.act(obs, evaluation=evaluation), seed, on_step=on_step, on_transition=observe
-    )
-    return total, success, steps, agent.end_episode(evaluation=evaluation)
-
-
-def _step_counter(phase: str, callback: Callable[[str, int], None] | None) -> Callable[[dict[str, Any]], None] | None:
-    """An ``on_step(info)`` for ``run_episode`` that tells ``callback(phase, step)`` the step's number."""
-    if callback is None:
-        return None
-    steps = itertools.count(1)
-    return lambda info: callback(phase, next(steps))
+            replace_folder(out / CHECKPOINT, fill)
+        if progress is not None:
+            progress(rows[-1])
+    if writer is not None:
+        writer.close()
+    return rows
 
 
 def tensorboard_writer(folder: Path) -> Any:
@@ -191,87 +242,75 @@ def log_scalars(writer: Any, row: dict[str, Any], step: int) -> None:
             writer.add_scalar(key, value, step)
 
 
+@dataclass
+class RunConfig:
+    env_id: str
+    episodes: int
+    out: Path
+    seed: int = 0
+    eval_every: int = 10
+    """Evaluate (intrinsic term off) before every training episode e with (e + 1) % eval_every == 0."""
+    eval_episodes: int = 5
+    """Episodes per evaluation; ``eval_return`` is their mean return, ``eval_success`` their success rate."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    max_episode_steps: int | None = None
+
+
 def run(
     config: RunConfig,
     agent_config: AgentConfig,
     progress: Callable[[dict[str, Any]], None] | None = None,
     on_step: Callable[[str, int], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Train ``config.episodes`` episodes (resuming from ``config.out`` if it holds a checkpoint).
-
-    ``progress(row)`` is called after every episode with its metrics row, ``on_step(phase, step)`` at every
-    env step (phase ``"train"`` or ``"eval k/N"``), so a progress bar can move inside long episodes.
-    """
-    if config.episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {config.episodes}")
-    if config.eval_every < 1:
-        raise ValueError(f"eval_every must be >= 1, got {config.eval_every}")
-    if config.eval_episodes < 1:
-        raise ValueError(f"eval_episodes must be >= 1, got {config.eval_episodes}")
+    """Train an agent on ``config.env_id`` for ``config.episodes`` episodes in ``config.out`` (``run_loop``),
+    resuming if it holds a checkpoint of the same settings (``check_same_run``)."""
+    for name in ("episodes", "eval_every", "eval_episodes"):
+        if getattr(config, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(config, name)}")
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
-    if (out / CHECKPOINT).exists():
+    if find_checkpoint(out) is not None or (out / LEGACY_CHECKPOINT).exists():
         check_same_run(out, config, agent_config)
     kwargs = dict(config.env_kwargs)
     if config.max_episode_steps is not None:
         kwargs["max_episode_steps"] = config.max_episode_steps
     env = gym.make(config.env_id, **kwargs)
-    checkpoint = out / CHECKPOINT
-    rows: list[dict[str, Any]] = []
-    start_episode, wall_offset, env_steps = 0, 0.0, 0
-    if checkpoint.exists():
-        state = torch.load(checkpoint, map_location=agent_config.device, weights_only=False)
-        agent = Agent(env.observation_space, env.action_space, AgentConfig.from_dict(state["agent"]["config"]))
-        agent.load_state_dict(state["agent"])
-        rows, start_episode = state["rows"], state["episode"] + 1
-        wall_offset, env_steps = state["wall_s"], state["env_steps"]
-    else:
-        agent = Agent(env.observation_space, env.action_space, agent_config)
+    _convert_legacy_checkpoint(out)
+    # On resume, run_loop replaces this agent with the checkpoint's (whose config is the recorded one).
+    learner = AgentLearner(env, Agent(env.observation_space, env.action_space, agent_config))
+    if find_checkpoint(out) is None:
         (out / "config.json").write_text(
             json.dumps({"run": _jsonable(config), "agent": agent_config.to_dict()}, indent=2)
         )
-    writer = tensorboard_writer(out)
-    started = time.perf_counter()
-    for episode in range(start_episode, config.episodes):
-        row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
-        if episode >= agent.config.random_episodes and (episode + 1) % config.eval_every == 0:
-            seeds = evaluation_seeds(config.seed, episode, config.eval_episodes)
-            eval_return, eval_success = evaluate(env, agent, seeds, on_step)
-            row.update(eval_return=eval_return, eval_success=eval_success)
-        ret, success, steps, stats = run_episode(
-            env, agent, config.seed + episode, on_step=_step_counter("train", on_step)
+    try:
+        return run_loop(
+            learner,
+            out,
+            config.episodes,
+            config.seed,
+            eval_every=config.eval_every,
+            eval_episodes=config.eval_episodes,
+            progress=progress,
+            on_step=on_step,
         )
-        env_steps += steps
-        row.update(
-            env_steps=env_steps,
-            wall_s=wall_offset + time.perf_counter() - started,
-            success=float(success),
-            **{"return": ret},
-            **{k: stats.get(k, math.nan) for k in METRIC_FIELDS if k in stats},
-        )
-        rows.append({k: row.get(k, math.nan) for k in METRIC_FIELDS})
-        write_metrics(out / "metrics.csv", rows)
-        log_scalars(writer, rows[-1], episode)
-        if writer is not None:
-            writer.flush()
-        state = {
-            "agent": {
-                "observation_space": env.observation_space,
-                "action_space": env.action_space,
-                **agent.state_dict(),
-            },
-            "rows": rows,
-            "episode": episode,
-            "env_steps": env_steps,
-            "wall_s": rows[-1]["wall_s"],
-        }
-        atomic_write(checkpoint, functools.partial(torch.save, state))
-        if progress is not None:
-            progress(rows[-1])
-    if writer is not None:
-        writer.close()
-    env.close()
-    return rows
+    finally:
+        learner.close()
+
+
+def _convert_legacy_checkpoint(out: Path) -> None:
+    """Rewrite a one-file ``checkpoint.pt`` (the agent's state beside the rows) as a checkpoint folder."""
+    legacy = out / LEGACY_CHECKPOINT
+    if not legacy.exists() or find_checkpoint(out) is not None:
+        return
+    state = torch.load(legacy, map_location="cpu", weights_only=False)
+    agent_state = state.pop("agent")
+
+    def fill(folder: Path) -> None:
+        torch.save(agent_state, folder / AGENT_FILE)  # Agent.save's format: the spaces beside the state
+        torch.save(state, folder / RUN_STATE)
+
+    replace_folder(out / CHECKPOINT, fill)
+    legacy.unlink()
 
 
 def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> None:
@@ -312,7 +351,7 @@ def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def write_metrics(path: Path, rows: list[dict[str, Any]], fields: list[str] = METRIC_FIELDS) -> None:
+def write_metrics(path: Path, rows: list[dict[str, Any]], fields: Sequence[str] = METRIC_FIELDS) -> None:
     """Write ``rows`` as ``metrics.csv`` with columns ``fields``, atomically (floats to 6 digits)."""
 
     def write(tmp: Path) -> None:

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["VisitationGrid"]
+from ai_agent.episodes import EpisodeResult
+from ai_agent.files import atomic_write
+
+__all__ = ["VisitationGrid", "VisitationRecorder"]
 
 
 class VisitationGrid:
@@ -53,3 +59,36 @@ class VisitationGrid:
             raise ValueError(f"visitation counts of shape {counts.shape} do not fit a {self.counts.shape} grid")
         self.counts = counts.astype(np.int64).copy()
         self.max_height = float(state["max_height"])
+
+
+class VisitationRecorder:
+    """The run loop's recorder of where the ball went (``ai_agent.loop.Recorder``).
+
+    After every training episode it adds the ball's positions (``info["ball_position"]`` of every step) to a
+    :class:`VisitationGrid`, writes the ``coverage`` and ``max_height`` columns, and after the episodes
+    named in ``snapshots`` (counted from 1) saves the cumulative counts as ``folder/episode_NNNNNN.npy``.
+    """
+
+    name = "grid"
+    fields = ("coverage", "max_height")
+
+    def __init__(self, grid: VisitationGrid, folder: Path, snapshots: Iterable[int] = ()) -> None:
+        self.grid, self.folder, self.snapshots = grid, Path(folder), set(snapshots)
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def record(self, episode: int, result: EpisodeResult, row: dict[str, Any]) -> None:
+        self.grid.add([np.asarray(info["ball_position"]) for info in result.infos])
+        row["coverage"], row["max_height"] = self.grid.coverage, self.grid.max_height
+        if episode + 1 in self.snapshots:
+            path = self.folder / f"episode_{episode + 1:06d}.npy"
+            atomic_write(path, functools.partial(_save_npy, counts=self.grid.counts))
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.grid.state_dict()
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.grid.load_state_dict(state)
+
+
+def _save_npy(path: Path, counts: np.ndarray) -> None:
+    np.save(path, counts)

@@ -32,14 +32,14 @@ def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
 
     import tilted_envs  # noqa: F401  (registers the tasks)
     from ai_agent.config import AgentConfig
+    from ai_agent.loop import find_checkpoint
     from baselines.config import SAC_AGENTS, HERConfig, SACConfig, sac_fields
 
     config_path = run_folder / "config.json"
     if not config_path.exists():
         raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
     config = json.loads(config_path.read_text())
-    folders = [run_folder / name for name in ("checkpoint", "checkpoint.old")]
-    checkpoint = next((f for f in folders if (f / "runner.pt").exists()), None)
+    checkpoint = find_checkpoint(run_folder)
     if checkpoint is None:
         raise ValueError(f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt)")
     task, agent = config["task"], config["agent"]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -10,69 +9,44 @@ import numpy as np
 
 from ai_agent import Agent
 from ai_agent.config import AgentConfig
-from ai_agent.loop import DIAGNOSTIC_FIELDS, run_episode
-from baselines.agents.base import EpisodeResult
+from ai_agent.episodes import AgentLearner, EpisodeResult, StepCallback
 from baselines.imagined import add_imagined_markers
 from tilted_envs import TiltedPushingEnv
 
 __all__ = ["MPCTrainer"]
 
-AGENT_FILE = "agent.pt"
-DIAGNOSTICS = ("planning_hz", "fit_s", "model_loss", *DIAGNOSTIC_FIELDS)
-"""The agent's per-episode statistics the bench keeps (see ``Agent.end_episode``)."""
 
+class MPCTrainer(AgentLearner):
+    """An :class:`ai_agent.Agent` on a tilted task (``config.objective.intrinsic`` picks the variant).
 
-class MPCTrainer:
-    """Runs an :class:`ai_agent.Agent` episode by episode; ``config.objective.intrinsic`` picks the variant."""
+    What it adds to ``AgentLearner``: the model's held-out ball error in metres (``model_error_1step_m``,
+    ``model_error_horizon_m``), and evaluation frames with each member's imagined ball path drawn.
+    """
 
     def __init__(self, task: str, config: AgentConfig, render_size: int = 320) -> None:
         self.task, self.render_size = task, render_size
-        self.env = gym.make(task)
-        self.agent = Agent(self.env.observation_space, self.env.action_space, config)
-
-    def train_episode(self, seed: int) -> EpisodeResult:
-        positions: list[np.ndarray] = []
-        ret, success, steps, stats = run_episode(
-            self.env, self.agent, seed, on_step=lambda info: positions.append(np.asarray(info["ball_position"]))
+        env = gym.make(task)
+        super().__init__(
+            env,
+            Agent(env.observation_space, env.action_space, config),
+            render_env=lambda: gym.make(task, render_mode="rgb_array", width=render_size, height=render_size),
+            on_frame=_draw_imagined,
         )
-        kept = {k: float(stats[k]) for k in DIAGNOSTICS if k in stats}
+        # Observation rows 0 and 1 are the ball's table-frame x and y divided by the accessible half-extents.
+        self._ball_scale = np.asarray(_tilted(env).layout.accessible_half_extents, dtype=np.float64)
+
+    def train_episode(self, seed: int, on_step: StepCallback | None = None) -> EpisodeResult:
+        result = super().train_episode(seed, on_step)
         mse = self.agent.last_prediction_mse
         if mse:
-            # Observation rows 0 and 1 are the ball's table-frame x and y divided by the accessible half-extents.
-            scale = np.asarray(_tilted(self.env).layout.accessible_half_extents, dtype=np.float64)
             for key, name in (("one_step", "model_error_1step_m"), ("horizon", "model_error_horizon_m")):
-                kept[name] = float(np.sqrt(np.sum(mse[key][:2] * scale**2)))
-        return EpisodeResult(ret, success, steps, positions, kept)
+                result.stats[name] = float(np.sqrt(np.sum(mse[key][:2] * self._ball_scale**2)))
+        return result
 
-    def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
-        env = self._render_env() if render else self.env
-        positions: list[np.ndarray] = []
-        frames: list[np.ndarray] = []
 
-        def on_step(info: dict[str, Any]) -> None:
-            positions.append(np.asarray(info["ball_position"]))
-            if render:
-                # Each frame: the plan that chose this step's action as each member imagines it, the real path.
-                add_imagined_markers(env, self.agent, positions)
-                frames.append(np.asarray(env.render()))
-
-        ret, success, steps, stats = run_episode(env, self.agent, seed, evaluation=True, on_step=on_step)
-        if render:
-            env.close()
-        return EpisodeResult(ret, success, steps, positions, {"planning_hz": float(stats["planning_hz"])}, frames)
-
-    def _render_env(self) -> gym.Env:
-        size = self.render_size
-        return gym.make(self.task, render_mode="rgb_array", width=size, height=size)
-
-    def save(self, folder: Path) -> None:
-        self.agent.save(folder / AGENT_FILE)
-
-    def load(self, folder: Path) -> None:
-        self.agent = Agent.load(folder / AGENT_FILE, device=self.agent.config.device)
-
-    def close(self) -> None:
-        self.env.close()
+def _draw_imagined(env: gym.Env, learner: AgentLearner, infos: list[dict[str, Any]]) -> None:
+    # Each frame: the plan that chose this step's action as each member imagines it, and the real path.
+    add_imagined_markers(env, learner.agent, [np.asarray(info["ball_position"]) for info in infos])
 
 
 def _tilted(env: gym.Env) -> TiltedPushingEnv:

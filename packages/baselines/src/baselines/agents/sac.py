@@ -28,8 +28,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from ai_agent.loop import rollout
-from baselines.agents.base import EpisodeResult
+from ai_agent.episodes import EpisodeResult, StepCallback, rollout
 from baselines.config import HERConfig, SACConfig
 
 __all__ = ["SACTrainer", "SeededResets"]
@@ -49,23 +48,26 @@ class SeededResets(gym.Wrapper):
 
 
 class _EpisodeRecorder(BaseCallback):
-    """Collects the ball positions, success and task return of the running episode, and the Monitor's summary
-    at its end.
+    """Collects the step infos, success and task return of the running episode, and the Monitor's summary
+    at its end (and tells ``on_step`` of every step).
 
     On the goal-conditioned env the Monitor's return is the *goal's* (HER's training reward); the bench
     reports the *task's* return for every agent, summed here from each step's info.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, on_step: StepCallback | None = None) -> None:
         super().__init__()
-        self.positions: list[np.ndarray] = []
+        self.step_callback = on_step
+        self.infos: list[dict[str, Any]] = []
         self.success = False
         self.task_return = 0.0
         self.episode: dict[str, float] | None = None
 
     def _on_step(self) -> bool:
         info = self.locals["infos"][0]
-        self.positions.append(np.asarray(info["ball_position"]))
+        self.infos.append(info)
+        if self.step_callback is not None:
+            self.step_callback(info)
         self.success |= _in_target(info)
         if "in_target" in info:
             self.task_return += float(info["in_target"]) + float(info["action_reward"])
@@ -80,6 +82,12 @@ def _in_target(info: dict[str, Any]) -> bool:
 
 
 class SACTrainer:
+    """SAC (or SAC + HER, given a ``HERConfig``) on a tilted task, as a learner of ``ai_agent.loop.run_loop``."""
+
+    random_episodes = 0
+    """SAC's warm-up is ``learning_starts`` steps of random actions; its deterministic policy is evaluated
+    from the start (as SB3's ``EvalCallback`` does)."""
+
     def __init__(self, task: str, config: SACConfig, seed: int, total_steps: int, render_size: int = 320) -> None:
         self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
         self.her = isinstance(config, HERConfig)
@@ -123,34 +131,39 @@ class SACTrainer:
         )
         self.model.set_logger(configure(None, []))  # no stdout tables; the runner writes the metrics
 
-    def train_episode(self, seed: int) -> EpisodeResult:
+    def train_episode(self, seed: int, on_step: StepCallback | None = None) -> EpisodeResult:
         expected = self._wrapper.base_seed + self._wrapper.resets - 1
         if self.model._last_obs is not None and seed != expected:
             raise RuntimeError(f"SAC's env was reset with seed {expected}, the runner expected {seed}")
-        recorder = _EpisodeRecorder()
+        recorder = _EpisodeRecorder(on_step)
         while recorder.episode is None:
             self.model.learn(total_timesteps=1, reset_num_timesteps=False, callback=recorder, progress_bar=False)
         ep = recorder.episode
         ret = recorder.task_return if self.her else float(ep["r"])
-        return EpisodeResult(ret, recorder.success, int(ep["l"]), recorder.positions)
+        return EpisodeResult(ret, recorder.success, int(ep["l"]), infos=recorder.infos)
 
-    def evaluate(self, seed: int, render: bool = False) -> EpisodeResult:
+    def evaluate(self, seed: int, render: bool = False, on_step: StepCallback | None = None) -> EpisodeResult:
         size = self.render_size
         env = gym.make(self.eval_task, render_mode="rgb_array", width=size, height=size) if render else self.env
-        positions: list[np.ndarray] = []
+        infos: list[dict[str, Any]] = []
         frames: list[np.ndarray] = []
-        reached = [False]
 
-        def on_step(info: dict[str, Any]) -> None:
-            positions.append(np.asarray(info["ball_position"]))
-            reached[0] |= _in_target(info)  # the task's target, also when the env's goal is another
+        def each_step(info: dict[str, Any]) -> None:
+            infos.append(info)
             if render:
                 frames.append(np.asarray(env.render()))
+            if on_step is not None:
+                on_step(info)
 
-        total, _, steps = rollout(env, lambda obs: self.model.predict(obs, deterministic=True)[0], seed, on_step)
+        def policy(obs: Any) -> Any:
+            return self.model.predict(obs, deterministic=True)[0]
+
+        total, _, steps = rollout(env, policy, seed, each_step)
         if render:
             env.close()
-        return EpisodeResult(total, reached[0], steps, positions, frames=frames)
+        # The task's target, also when the env's goal is another.
+        reached = any(_in_target(info) for info in infos)
+        return EpisodeResult(total, reached, steps, infos=infos, frames=frames)
 
     def save(self, folder: Path) -> None:
         self.model.save(folder / "sac.zip")

@@ -1,0 +1,66 @@
+"""One run loop for every agent: a scripted controller goes through ``run_loop`` as the bench's agents do."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import tilted_envs  # noqa: F401  (registers the tasks)
+from ai_agent.episodes import PolicyLearner
+from ai_agent.loop import find_checkpoint, read_metrics, run_loop
+from baselines.coverage import VisitationGrid, VisitationRecorder
+from baselines.runner import METRIC_FIELDS, TIMING_FIELDS
+from tilted_envs.scripted import ScriptedPusher
+
+TASK = "TiltedPushing-v0"
+
+
+def _scripted(folder: Path, episodes: int) -> list[dict[str, Any]]:
+    env = gym.make(TASK)
+    grid = VisitationGrid(env.unwrapped.layout.accessible_half_extents)
+    visits = VisitationRecorder(grid, folder / "visits", snapshots={2, 4})
+    learner = PolicyLearner(env, ScriptedPusher(env.unwrapped))
+    return run_loop(
+        learner, folder, episodes, seed=5, eval_every=2, eval_episodes=2, fields=METRIC_FIELDS, recorders=[visits]
+    )
+
+
+def _comparable(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: None if math.isnan(v) else v for k, v in r.items() if k not in TIMING_FIELDS} for r in rows]
+
+
+def test_a_scripted_controller_runs_through_the_bench_s_loop_and_resumes_identically(tmp_path: Path) -> None:
+    rows = _scripted(tmp_path / "straight", 4)
+    assert [r["success"] for r in rows] == [1.0] * 4  # the controller reaches the target on every seed
+    assert [r["eval_success"] for r in rows[1::2]] == [1.0, 1.0] and math.isnan(rows[0]["eval_success"])
+    assert all(r["max_height"] >= 0.135 for r in rows)  # into the zone: its lower edge is at y = 0.135 m
+    coverage = [r["coverage"] for r in rows]
+    assert coverage == sorted(coverage) and coverage[0] > 0
+    assert all(math.isnan(r["planning_hz"]) for r in rows)  # the schema is shared; a policy does not plan
+    assert [r["env_steps"] for r in rows] == [30, 60, 90, 120]
+    metrics = read_metrics(tmp_path / "straight" / "metrics.csv")
+    assert list(metrics[0]) == METRIC_FIELDS and len(metrics) == 4
+    final = np.load(tmp_path / "straight" / "visits" / "episode_000004.npy")
+    assert final.sum() == 120 and (final > 0).mean() == pytest.approx(coverage[-1])
+
+    # Stopped after 2 episodes and started again: the same rows, the grid restored from the checkpoint.
+    _scripted(tmp_path / "resumed", 2)
+    assert find_checkpoint(tmp_path / "resumed") == tmp_path / "resumed" / "checkpoint"
+    assert _comparable(_scripted(tmp_path / "resumed", 4)) == _comparable(rows)
+
+
+def test_the_loop_refuses_a_schema_without_the_recorders_columns_and_bad_counts(tmp_path: Path) -> None:
+    env = gym.make(TASK)
+    visits = VisitationRecorder(VisitationGrid((0.2, 0.2)), tmp_path / "visits")
+    learner = PolicyLearner(env, lambda obs: env.action_space.sample())
+    with pytest.raises(ValueError, match=r"do not name the recorders' columns \['coverage', 'max_height'\]"):
+        run_loop(learner, tmp_path, 1, recorders=[visits])
+    with pytest.raises(ValueError, match="eval_episodes must be >= 1, got 0"):
+        run_loop(learner, tmp_path, 1, eval_episodes=0)
+    with pytest.raises(ValueError, match="checkpoint_every must be >= 1, got 0"):
+        run_loop(learner, tmp_path, 1, checkpoint_every=0)
