@@ -103,6 +103,23 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
         assert f"figures/{name}.png" in report
 
 
+def test_publishing_copies_the_results_without_checkpoints_and_leaves_no_broken_link(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float], tmp_path: Path
+) -> None:
+    from tests.links import broken_links
+
+    out, _, _ = smoke
+    docs = tmp_path / "docs" / "smoke"
+    result = _bench("--publish", str(docs), out=out)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert broken_links(docs / "report.md") == []
+    assert "[metrics](TiltedPushing-v0/ai/seed0/metrics.csv)" in (docs / "report.md").read_text()
+    for metrics in out.glob("*/*/seed*/metrics.csv"):
+        assert (docs / metrics.relative_to(out)).read_bytes() == metrics.read_bytes()
+    assert (docs / "TiltedPushing-v0" / "ai" / "seed0" / "eval.gif").exists()
+    assert not list(docs.rglob("checkpoint*")) and not list(docs.rglob("tensorboard"))
+
+
 def test_the_visitation_counts_are_the_ball_positions(
     smoke: tuple[Path, subprocess.CompletedProcess[str], float],
 ) -> None:

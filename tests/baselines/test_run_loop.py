@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 import tilted_envs  # noqa: F401  (registers the tasks)
 from ai_agent.episodes import PolicyLearner
@@ -50,8 +51,14 @@ def test_a_scripted_controller_runs_through_the_bench_s_loop_and_resumes_identic
 
     # Stopped after 2 episodes and started again: the same rows, the grid restored from the checkpoint.
     _scripted(tmp_path / "resumed", 2)
+    # ... also when the checkpoint was written before a column of today's schema existed.
+    state_path = tmp_path / "resumed" / "checkpoint" / "runner.pt"
+    state = torch.load(state_path, weights_only=False)
+    state["rows"] = [{k: v for k, v in row.items() if k != "gradient_steps"} for row in state["rows"]]
+    torch.save(state, state_path)
     assert find_checkpoint(tmp_path / "resumed") == tmp_path / "resumed" / "checkpoint"
     assert _comparable(_scripted(tmp_path / "resumed", 4)) == _comparable(rows)
+    assert len(read_metrics(tmp_path / "resumed" / "metrics.csv")) == 4
 
 
 def test_the_loop_refuses_a_schema_without_the_recorders_columns_and_bad_counts(tmp_path: Path) -> None:

@@ -177,7 +177,9 @@ def run_loop(
         learner.load(checkpoint)
         for recorder in recorders:
             recorder.load_state_dict(state[recorder.name])
-        rows, start = state["rows"], state["episode"] + 1
+        # Rows recorded before a column existed get NaN there (the schema has grown; the CSV stays rectangular).
+        rows = [{k: row.get(k, math.nan) for k in fields} for row in state["rows"]]
+        start = state["episode"] + 1
         wall_offset, env_steps = state["wall_s"], state["env_steps"]
     writer = tensorboard_writer(out)
     started = time.perf_counter()

@@ -55,6 +55,13 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--report-only", action="store_true", help="rewrite report.md from the run folders and stop")
+    p.add_argument(
+        "--publish",
+        type=Path,
+        metavar="DIR",
+        help="rewrite the report, copy it with the runs' metrics, figures and GIFs (no checkpoints) into DIR "
+        "(e.g. docs/long) and stop",
+    )
     return p
 
 
@@ -71,11 +78,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.seeds is not None:
             config.seeds = args.seeds
         out: Path = args.out or Path("runs") / preset
-        if args.report_only:
+        if args.report_only or args.publish is not None:
+            from baselines.bench.publish import publish
             from baselines.bench.report import write_report
 
+            if not out.is_dir():
+                raise ValueError(f"--out {out} does not exist: there is no bench to report on")
             # Without --preset, the title of the bench's own command (a smoke bench stays "smoke").
-            print(write_report(out, title=args.preset or _recorded_preset(out)))
+            report = write_report(out, title=args.preset or _recorded_preset(out))
+            print(report if args.publish is None else publish(out, args.publish))
             return 0
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
