@@ -186,9 +186,11 @@ class AgentLearner:
         return EpisodeResult(ret, success, steps, dict(stats), infos)
 
     def evaluate(self, seed: int, render: bool = False, on_step: StepCallback | None = None) -> EpisodeResult:
-        if render and self._render_env is None:
-            raise ValueError("this learner was made without a render_env: it cannot render its evaluations")
-        env = self._render_env() if render and self._render_env is not None else self.env
+        env = self.env
+        if render:
+            if self._render_env is None:
+                raise ValueError("this learner was made without a render_env: it cannot render its evaluations")
+            env = self._render_env()
         infos: list[dict[str, Any]] = []
         frames: list[np.ndarray] = []
 

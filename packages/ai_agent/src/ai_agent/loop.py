@@ -131,6 +131,12 @@ class Recorder(Protocol):
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
 
 
+def _check_counts(**counts: int) -> None:
+    for name, value in counts.items():
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value}")
+
+
 def find_checkpoint(out: Path) -> Path | None:
     """The run's latest complete checkpoint folder (``checkpoint/``, else ``checkpoint.old/``), or None."""
     for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
@@ -159,11 +165,9 @@ def run_loop(
     env step (phase ``"train"`` or ``"eval k/N"``), so a progress bar can move inside long episodes.
     Returns every row of the run (the resumed ones included).
     """
-    for name, value in (("episodes", episodes), ("eval_every", eval_every), ("eval_episodes", eval_episodes)):
-        if value < 1:
-            raise ValueError(f"{name} must be >= 1, got {value}")
-    if checkpoint_every < 1:
-        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    _check_counts(
+        episodes=episodes, eval_every=eval_every, eval_episodes=eval_episodes, checkpoint_every=checkpoint_every
+    )
     missing = [f for r in recorders for f in r.fields if f not in fields]
     if missing:
         raise ValueError(f"the metrics fields do not name the recorders' columns {missing}")
@@ -196,7 +200,7 @@ def run_loop(
         result = learner.train_episode(seed + episode, on_step=step_counter("train", on_step))
         env_steps += result.steps
         row.update(result.stats)
-        row.update({"episode": episode, "return": result.ret, "success": float(result.success), "env_steps": env_steps})
+        row.update({"return": result.ret, "success": float(result.success), "env_steps": env_steps})
         row["wall_s"] = wall_offset + time.perf_counter() - started
         for recorder in recorders:
             recorder.record(episode, result, row)
@@ -266,9 +270,8 @@ def run(
 ) -> list[dict[str, Any]]:
     """Train an agent on ``config.env_id`` for ``config.episodes`` episodes in ``config.out`` (``run_loop``),
     resuming if it holds a checkpoint of the same settings (``check_same_run``)."""
-    for name in ("episodes", "eval_every", "eval_episodes"):
-        if getattr(config, name) < 1:
-            raise ValueError(f"{name} must be >= 1, got {getattr(config, name)}")
+    # Checked before anything is written or built (run_loop checks them again, for its other callers).
+    _check_counts(episodes=config.episodes, eval_every=config.eval_every, eval_episodes=config.eval_episodes)
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     if find_checkpoint(out) is not None or (out / LEGACY_CHECKPOINT).exists():
