@@ -13,8 +13,11 @@ export PIP_CONSTRAINT := $(CURDIR)/constraints.txt
 
 install: $(STAMP)
 
+# The bench's distribution was called baselines (OpenAI's name on PyPI) before tilted-baselines: a venv made
+# before the rename has both, so the old one is removed first.
 $(STAMP): constraints.txt packages/tilted_envs/pyproject.toml packages/ai_agent/pyproject.toml packages/baselines/pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip uninstall --quiet --yes baselines 2>/dev/null || true
 	$(PIP) -e "packages/tilted_envs[dev]" -e "packages/ai_agent[dev]" -e "packages/baselines[dev]"
 	touch $@
 
@@ -30,11 +33,13 @@ format: install
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-# The main job: the three agents on both tasks, resumable, report in runs/<bench-id>/report.md.
-# make bench PRESET=smoke|default|paper SEEDS=2 AGENTS=ai,sac TASKS=TiltedPushing-v0 BENCH_ID=mine ARGS="--set episodes=20"
+# The main job: the four agents on both tasks, resumable, report in runs/<bench-id>/report.md.
+# make bench PRESET=smoke|default|long|paper SEEDS=2 AGENTS=ai,sac TASKS=TiltedPushing-v0 BENCH_ID=mine ARGS="--set episodes=20"
+# OUT=results/long keeps the run's state in the repository, so that a fresh clone resumes it (README).
 PRESET   ?= default
 BENCH_ID ?= $(PRESET)
-BENCH_ARGS := --preset $(PRESET) --out runs/$(BENCH_ID) $(if $(SEEDS),--seeds $(SEEDS)) \
+OUT      ?= runs/$(BENCH_ID)
+BENCH_ARGS := --preset $(PRESET) --out $(OUT) $(if $(SEEDS),--seeds $(SEEDS)) \
 	$(if $(AGENTS),--agents $(AGENTS)) $(if $(TASKS),--tasks $(TASKS)) $(ARGS)
 
 bench: install

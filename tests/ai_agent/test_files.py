@@ -73,3 +73,68 @@ def test_a_folder_is_replaced_whole_or_not_at_all(tmp_path: Path) -> None:
         replace_folder(target, fill("third", fail=True))
     assert {p.name: p.read_text() for p in target.iterdir()} == {"agent.pt": "second", "runner.pt": "second"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint"]  # no .tmp or .old left behind
+
+
+def test_temporary_names_are_unique_and_a_killed_writer_s_leftovers_are_removed(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    from ai_agent.files import _temporary_name
+
+    names = {_temporary_name("checkpoint") for _ in range(100)}
+    assert len(names) == 100 and all(f"-{os.getpid()}-" in n for n in names)
+    assert _temporary_name("metrics", ".csv").endswith(".csv")  # writers that pick the format by suffix
+    # A process that died mid-swap (on this host) left its temporary; a live process's one is not touched.
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    leftover = tmp_path / _temporary_name("checkpoint").replace(f"-{os.getpid()}-", f"-{dead.stdout.strip()}-")
+    leftover.mkdir()
+    live = tmp_path / _temporary_name("checkpoint").replace(f"-{os.getpid()}-", f"-{os.getppid()}-")
+    live.mkdir()
+    replace_folder(tmp_path / "checkpoint", lambda folder: (folder / "runner.pt").write_text("done"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["checkpoint", live.name])
+
+
+def test_hold_folder_admits_one_process_names_it_and_is_reentrant_within_it(tmp_path: Path) -> None:
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    from ai_agent.files import LOCK_OWNER_FILE, FolderInUseError, hold_folder
+
+    folder = tmp_path / "out"
+    with hold_folder(folder), hold_folder(folder):  # re-entrant: the bench's CLI and run_bench both take it
+        assert (folder / LOCK_OWNER_FILE).exists()
+        code = (
+            "import sys\n"
+            "from ai_agent.files import FolderInUseError, hold_folder\n"
+            "try:\n"
+            f"    with hold_folder({str(folder)!r}):\n"
+            "        print('acquired')\n"
+            "except FolderInUseError as e:\n"
+            "    print(e)\n"
+        )
+        other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        assert f"is in use by another run (pid {os.getpid()} on host {socket.gethostname()}: " in other.stdout
+    assert not (folder / LOCK_OWNER_FILE).exists()
+    # Released: another process takes it; a process killed while holding it leaves no stale lock.
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert other.stdout.strip() == "acquired", other.stderr
+    killed = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            f"import time\nfrom ai_agent.files import hold_folder\nwith hold_folder({str(folder)!r}):\n"
+            "    print('held', flush=True)\n    time.sleep(600)\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert killed.stdout is not None and killed.stdout.readline().strip() == "held"
+    with pytest.raises(FolderInUseError, match=f"pid {killed.pid} on host"), hold_folder(folder):
+        pass
+    killed.kill()
+    killed.wait()
+    with hold_folder(folder):
+        pass

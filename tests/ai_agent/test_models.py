@@ -66,17 +66,19 @@ def test_normalizer_matches_numpy_over_many_batches() -> None:
     np.testing.assert_allclose(norm.mean, data.mean(axis=0))
     np.testing.assert_allclose(norm.std, np.maximum(data.std(axis=0), 0.01))
     np.testing.assert_allclose(norm.low, data.min(axis=0))
-    x = torch.tensor(data[:5])
-    torch.testing.assert_close(norm.denormalize(norm.normalize(x)), x)
+    np.testing.assert_allclose(norm.high, data.max(axis=0))
 
 
 def test_normalizer_is_the_identity_before_data_and_round_trips_its_state() -> None:
     norm = RunningNormalizer(2)
-    x = torch.randn(4, 2, dtype=torch.float64)
-    torch.testing.assert_close(norm.normalize(x), x)
+    # Before any data: mean 0 and std 1 (the identity), and no bounds seen.
+    np.testing.assert_array_equal(norm.mean, [0.0, 0.0])
+    np.testing.assert_array_equal(norm.std, [1.0, 1.0])
+    assert np.all(np.isposinf(norm.low)) and np.all(np.isneginf(norm.high))
     norm.update([[1.0, 2.0], [3.0, 5.0]])
     clone = RunningNormalizer(2)
     clone.load_state_dict(norm.state_dict())
-    torch.testing.assert_close(clone.normalize(x), norm.normalize(x))
+    for name in ("count", "mean", "std", "low", "high"):
+        np.testing.assert_array_equal(getattr(clone, name), getattr(norm, name))
     with pytest.raises(ValueError, match="non-finite"):
         norm.update([[np.nan, 0.0]])

@@ -71,3 +71,26 @@ class SparseGoalEnv(gym.Env):
 SPARSE_ENV_ID = "AiAgentTestSparseGoal-v0"
 if SPARSE_ENV_ID not in gym.registry:
     gym.register(SPARSE_ENV_ID, entry_point=SparseGoalEnv, max_episode_steps=20)
+
+
+class BrokenSensorEnv(LineEnv):
+    """``LineEnv`` whose sensor fails at the fourth step of every episode: the observation turns NaN.
+
+    A failure that only training finds (the spaces and settings are fine), for the command line's tests.
+    """
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        self._steps = 0
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._steps += 1
+        if self._steps == 4:
+            obs = np.full_like(obs, np.nan)
+        return obs, reward, terminated, truncated, info
+
+
+BROKEN_ENV_ID = "AiAgentTestBrokenSensor-v0"
+if BROKEN_ENV_ID not in gym.registry:
+    gym.register(BROKEN_ENV_ID, entry_point=BrokenSensorEnv, max_episode_steps=12)

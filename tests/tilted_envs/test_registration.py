@@ -118,3 +118,21 @@ def test_bad_actions_and_reset_options_get_clear_errors() -> None:
         env.reset(options={"ball": (0, 0)})
     with pytest.raises(ValueError, match="ball_position"):
         env.reset(options={"ball_position": (0.5, 0.0)})
+
+
+def test_an_id_registered_by_someone_else_is_a_conflict_not_skipped() -> None:
+    code = (
+        "import gymnasium as gym\n"
+        "gym.register('TiltedPushing-v0', entry_point='gymnasium.envs.classic_control:PendulumEnv')\n"
+        "try:\n"
+        "    import tilted_envs\n"
+        "except gym.error.RegistrationError as e:\n"
+        "    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "'TiltedPushing-v0' is already registered with entry point 'gymnasium.envs.classic_control:PendulumEnv'" in (
+        out.stdout
+    ), out.stderr
+    # The same registrations again (the module reloaded) are no conflict.
+    reload = "import importlib, tilted_envs\nimportlib.reload(tilted_envs)\nprint('ok')\n"
+    assert subprocess.run([sys.executable, "-c", reload], capture_output=True, text=True).stdout.strip() == "ok"

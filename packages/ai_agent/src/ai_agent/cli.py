@@ -3,19 +3,25 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import shutil
 import sys
 import time
+import traceback
 from pathlib import Path
 
 import gymnasium as gym
 import torch
 
-from ai_agent.config import PRESETS, describe_keys, make_config
-from ai_agent.loop import RunConfig, find_checkpoint, run
+from ai_agent.config import PRESETS, AgentConfig, describe_keys, make_config
+from ai_agent.episodes import AGENT_FILE, HELD_OUT_SEED
+from ai_agent.files import FolderInUseError, atomic_write_text, hold_folder, render_fps
+from ai_agent.loop import RUN_STATE, RunConfig, check_same_run, find_checkpoint, run
 
 AGENTS = ("ai", "non-intrinsic")
+ERROR_FILE = "error.txt"
+"""Where a failed training writes its traceback, in its ``--out`` folder (the bench's run folders use the same)."""
 DEFAULT_PRESET = "fast"
 """The CLI's preset, the same as ``Agent``'s default."""
 
@@ -79,34 +85,58 @@ def _parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument("--env", help="the env id (default: the one recorded in the run's config.json)")
     evaluate.add_argument("--episodes", type=positive_int, default=10)
-    evaluate.add_argument("--seed", type=int, default=3_000_000, help="episode k resets with seed + k")
+    evaluate.add_argument("--seed", type=int, default=HELD_OUT_SEED, help="episode k resets with seed + k")
     evaluate.add_argument("--record", type=Path, help="write the first episode as a GIF")
     evaluate.add_argument("--human", action="store_true", help="watch in the env's viewer (needs a display)")
     evaluate.add_argument("--import", dest="imports", action="append", default=[], help="a module to import first")
     return parser
 
 
-def _find_checkpoint(path: Path) -> tuple[Path, str | None]:
-    """The checkpoint file in ``path`` and the env id its run recorded (None if none is recorded)."""
+def has_display() -> bool:
+    """Whether a window can be opened: an X (``DISPLAY``) or Wayland (``WAYLAND_DISPLAY``) display is set, the
+    test the tilted envs' ``render_mode="human"`` makes."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _checkpoint_and_env(path: Path) -> tuple[Path, str | None]:
+    """The agent file that ``--checkpoint path`` names and the env id its run recorded (None if none is).
+
+    ``path`` is a run folder (of ``train`` or of the bench: its latest complete checkpoint, the loop's
+    ``find_checkpoint``) or an agent file (``checkpoint/agent.pt``). Raises ValueError saying what is missing.
+    """
     import json
 
-    folder = path if path.is_dir() else path.parent
     if path.is_dir():
-        # The run folder format of every run; checkpoint.pt is what `train` wrote before it.
-        candidates = [path / "checkpoint" / "agent.pt", path / "checkpoint.old" / "agent.pt", path / "checkpoint.pt"]
-        found = next((c for c in candidates if c.exists()), None)
-        if found is None:
-            raise ValueError(f"{path} holds no checkpoint (checkpoint/agent.pt)")
-        path = found
-    elif not path.exists():
+        checkpoint = find_checkpoint(path)
+        if checkpoint is None:
+            raise ValueError(f"--checkpoint {path} holds no complete checkpoint (checkpoint/{RUN_STATE})")
+        agent_file, run_folder = checkpoint / AGENT_FILE, path
+        if not agent_file.exists():
+            raise ValueError(
+                f"--checkpoint {path}: its checkpoint holds no {AGENT_FILE}, so it is not a run of this agent "
+                "(a SAC run of the bench is evaluated by python -m baselines.evaluate)"
+            )
+    elif path.exists():
+        agent_file, run_folder = path, path.parent.parent  # <run>/checkpoint/agent.pt
+    else:
         raise ValueError(f"--checkpoint {path} does not exist")
     env_id = None
-    for config in (folder / "config.json", folder.parent / "config.json"):
+    for config in (run_folder / "config.json", agent_file.parent / "config.json"):
         if config.exists():
             data = json.loads(config.read_text())
+            # The bench records its task at the top, train records the run's settings under "run".
             env_id = data.get("task") or data.get("run", {}).get("env_id")
             break
-    return path, env_id
+    return agent_file, env_id
+
+
+def _import_modules(parser: argparse.ArgumentParser, modules: list[str]) -> None:
+    """Import each ``--import`` module (they register envs), or the parser's one-line error naming it."""
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            parser.error(f"--import {module}: {e}")
 
 
 def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -116,22 +146,22 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from ai_agent.episodes import run_episode
 
     try:
-        checkpoint, recorded = _find_checkpoint(args.checkpoint)
+        checkpoint, recorded = _checkpoint_and_env(args.checkpoint)
     except ValueError as e:
         parser.error(str(e))
     env_id = args.env or recorded
     if env_id is None:
         parser.error(f"no env recorded beside {checkpoint}: pass --env")
-    _import_for(env_id, args.imports)
+    _import_modules(parser, args.imports)
     if env_id not in gym.registry and ":" not in env_id:
         hint = " (the tilted tasks register with --import tilted_envs)" if env_id.startswith("Tilted") else ""
         parser.error(f"env {env_id!r} is not a registered Gymnasium id{hint}")
-    if args.human and not os.environ.get("DISPLAY"):
-        parser.error("--human needs a display (DISPLAY is not set); use --record out.gif instead")
+    if args.human and not has_display():
+        parser.error("--human needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); use --record out.gif")
     frames: list[np.ndarray] = []
-    fps = 4.0
+    fps = 0.0  # the recording env's metadata["render_fps"], read when it is made
     try:
-        agent = Agent.load(checkpoint, env=env_id)
+        agent = Agent.load(checkpoint)
         if args.record is not None:
             import PIL  # noqa: F401  (checked before any episode runs: write_gif needs it)
     except ImportError:
@@ -143,7 +173,8 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         mode = "human" if args.human else "rgb_array" if args.record is not None and k == 0 else None
         env = gym.make(env_id, render_mode=mode) if mode else gym.make(env_id)
         on_step = (lambda info, env=env: frames.append(env.render())) if mode == "rgb_array" else None
-        fps = float(env.metadata.get("render_fps", fps)) if mode == "rgb_array" else fps
+        if mode == "rgb_array":
+            fps = render_fps(env)
         ret, success, _, _ = run_episode(env, agent, args.seed + k, evaluation=True, on_step=on_step)
         env.close()
         returns.append(ret)
@@ -161,18 +192,13 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     return 0
 
 
-def _import_for(env_id: str, imports: list[str]) -> None:
-    for module in imports:
-        __import__(module)
-
-
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; bad arguments exit with the parser's one-line usage error (status 2)."""
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command == "eval":
         return _evaluate(parser, args)
-    for module in args.imports:
-        __import__(module)
+    _import_modules(parser, args.imports)
     if args.env not in gym.registry:
         # A "module:Id" form imports the module; anything else must be registered.
         try:
@@ -190,6 +216,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.device == "cuda" and not torch.cuda.is_available():
         parser.error("--device cuda was asked for but no CUDA device is available")
     out: Path = args.out
+    run_config = RunConfig(
+        env_id=args.env,
+        episodes=args.episodes,
+        out=out,
+        seed=args.seed,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        max_episode_steps=args.max_episode_steps,
+    )
     fresh = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -197,11 +232,53 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"cannot create --out {out}: {e}")
     if not os.access(out, os.W_OK):
         parser.error(f"--out {out} is not writable")
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    try:
+        with hold_folder(out):
+            problem = _setup_problem(run_config, config)
+            if problem is None:
+                if args.threads:
+                    torch.set_num_threads(args.threads)
+                return _train(args, run_config, config)
+    except FolderInUseError as e:
+        parser.error(str(e))
+    if fresh:
+        shutil.rmtree(out, ignore_errors=True)  # it holds nothing but the lock: leave no half-made run folder
+    parser.error(problem)
 
+
+def _setup_problem(run_config: RunConfig, config: AgentConfig) -> str | None:
+    """What is wrong with the run's settings, found by building its env and agent once before any training
+    (unsupported spaces, a setting the agent refuses, a resume with other settings); None if nothing is.
+
+    These are the user's arguments, so the command line reports them as usage errors; whatever goes wrong
+    once training has started is a failure of the run, reported with its traceback (``_train``).
+    """
+    from ai_agent.agent import Agent
+
+    try:
+        if find_checkpoint(run_config.out) is not None:
+            check_same_run(run_config.out, run_config, config)
+        kwargs = dict(run_config.env_kwargs)
+        if run_config.max_episode_steps is not None:
+            kwargs["max_episode_steps"] = run_config.max_episode_steps
+        env = gym.make(run_config.env_id, **kwargs)
+        try:
+            Agent(env.observation_space, env.action_space, config)
+        finally:
+            env.close()
+    except (ValueError, TypeError, gym.error.Error) as e:
+        return str(e)
+    return None
+
+
+def _train(args: argparse.Namespace, run_config: RunConfig, config: AgentConfig) -> int:
+    """Train with a progress bar. A failure prints its cause and the file that holds its traceback, returns 1
+    and leaves everything the run wrote in place (its metrics and checkpoint, to look at or resume from)."""
     from tqdm import tqdm
 
+    out = run_config.out
+    error_file = out / ERROR_FILE
+    error_file.unlink(missing_ok=True)  # a previous attempt's failure: this attempt writes its own
     title = f"{args.agent} {args.env}"
     bar = tqdm(total=args.episodes, unit="ep", dynamic_ncols=True, desc=title)
     shown = [0.0]
@@ -226,22 +303,17 @@ def main(argv: list[str] | None = None) -> int:
         )
         bar.update(1)
 
-    run_config = RunConfig(
-        env_id=args.env,
-        episodes=args.episodes,
-        out=out,
-        seed=args.seed,
-        eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes,
-        max_episode_steps=args.max_episode_steps,
-    )
     try:
         rows = run(run_config, config, progress, on_step)
-    except (ValueError, TypeError) as e:  # bad spaces or settings, found when the env and agent are built
+    except Exception as e:  # interrupts and exits pass through: they are not failures of the run
         bar.close()
-        if fresh and out.is_dir() and find_checkpoint(out) is None:
-            shutil.rmtree(out)  # leave no half-made run folder behind
-        parser.error(str(e))
+        atomic_write_text(error_file, traceback.format_exc())
+        print(
+            f"training failed: {type(e).__name__}: {e}\n"
+            f"the full traceback is in {error_file}; what the run wrote so far is kept in {out}",
+            file=sys.stderr,
+        )
+        return 1
     bar.close()
     if done >= args.episodes:
         print(f"{out} is complete: it holds {done} episodes (asked for {args.episodes}); nothing to train")

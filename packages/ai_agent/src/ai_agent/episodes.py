@@ -23,6 +23,8 @@ from ai_agent.agent import Agent
 __all__ = [
     "AGENT_FILE",
     "EVAL_SEED_OFFSET",
+    "GIF_SEED_OFFSET",
+    "HELD_OUT_SEED",
     "AgentLearner",
     "EpisodeResult",
     "Learner",
@@ -40,6 +42,12 @@ AGENT_FILE = "agent.pt"
 """The agent's file in a checkpoint folder (``Agent.save``'s format)."""
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes never share a reset seed with training episodes (``seed + e``, e < 10^6)."""
+GIF_SEED_OFFSET = 2_000_000
+"""The recorded evaluation episode of a run (the bench's ``eval.gif``, ``python -m baselines.imagined``)
+resets with ``seed + GIF_SEED_OFFSET``: a seed that neither training nor the loop's evaluations use."""
+HELD_OUT_SEED = 3_000_000
+"""The evaluate commands' first reset seed (episode k: ``HELD_OUT_SEED + k``), beyond the seeds of training,
+of the loop's evaluations and of the recorded episode, so that what they measure is held out."""
 
 
 def evaluation_seeds(seed: int, episode: int, count: int) -> list[int]:

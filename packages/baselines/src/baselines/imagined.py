@@ -18,74 +18,33 @@ import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from ai_agent.episodes import GIF_SEED_OFFSET
 
-__all__ = ["MEMBER_COLORS", "add_imagined_markers", "record"]
-
-MEMBER_COLORS = [
-    (0.12, 0.47, 0.71),
-    (1.0, 0.5, 0.05),
-    (0.17, 0.63, 0.17),
-    (0.84, 0.15, 0.16),
-    (0.58, 0.4, 0.74),
-    (0.55, 0.34, 0.29),
-    (0.89, 0.47, 0.76),
-    (0.5, 0.5, 0.5),
-]
+__all__ = ["main", "record"]
 
 
-def add_imagined_markers(env: Any, agent: Any, real_path: list[np.ndarray]) -> None:
-    """Markers for the next ``env.render()``: the members' imagined ball paths and the real one (white).
-
-    ``env`` is a rendering TiltedPushing env (``render_mode="rgb_array"``), ``agent`` an ``ai_agent.Agent``
-    that has just planned; ``real_path`` the ball's table-frame positions so far.
-    """
-    import mujoco
-
-    base = env.unwrapped
-    viewer = base.mujoco_renderer._get_viewer(base.render_mode)  # markers are cleared after every render
-    half = np.asarray(base.layout.accessible_half_extents, dtype=np.float64)
-    # Observation rows 0 and 1 are the ball's table-frame x and y divided by the accessible half-extents.
-    imagined = agent.imagined_observations()[..., :2] * half  # [E, H + 1, 2]
-    radius = base.ball_radius
-
-    def marker(xy: np.ndarray, rgba: tuple[float, ...], size: float) -> None:
-        xyz = np.array([xy[0], xy[1], radius])
-        viewer.add_marker(
-            type=mujoco.mjtGeom.mjGEOM_SPHERE,
-            pos=base.table_to_world(xyz),
-            size=np.full(3, size),
-            rgba=np.array(rgba),
-        )
-
-    for member, path in enumerate(imagined):
-        color = MEMBER_COLORS[member % len(MEMBER_COLORS)]
-        for xy in path[1:]:
-            marker(xy, (*color, 0.8), 0.006)
-    for xy in real_path:
-        marker(np.asarray(xy), (1.0, 1.0, 1.0, 0.9), 0.005)
-
-
-def record(run_folder: Path, out: Path, seed: int = 2_000_000, size: int = 480) -> dict[str, Any]:
+def record(run_folder: Path, out: Path, seed: int = GIF_SEED_OFFSET, size: int = 480) -> dict[str, Any]:
     """One evaluation episode of the run's latest checkpoint with the imagined paths drawn, as a GIF."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # The drawing is the MPC trainer's (its evaluation frames carry it): this module uses it, never the reverse.
     from ai_agent.config import AgentConfig
-    from ai_agent.files import write_gif
+    from ai_agent.files import render_fps, write_gif
+    from ai_agent.loop import RUN_STATE, find_checkpoint
     from baselines.agents.mpc import MPCTrainer
     from baselines.config import SAC_AGENTS
 
     config = json.loads((run_folder / "config.json").read_text())
     if config["agent"] in SAC_AGENTS:
         raise ValueError(f"{run_folder} is a {config['agent']} run: only the MPC agents imagine (ai, non-intrinsic)")
-    folders = [run_folder / name for name in ("checkpoint", "checkpoint.old")]
-    checkpoint = next((f for f in folders if (f / "agent.pt").exists()), None)
+    checkpoint = find_checkpoint(run_folder)
     if checkpoint is None:
-        raise FileNotFoundError(f"{run_folder} holds no checkpoint/agent.pt yet")
+        raise FileNotFoundError(f"{run_folder} holds no complete checkpoint yet (checkpoint/{RUN_STATE})")
     trainer = MPCTrainer(config["task"], AgentConfig.from_dict(config["agent_config"]), render_size=size)
     trainer.load(checkpoint)
     result = trainer.evaluate(seed, render=True)
+    fps = render_fps(trainer.env)
     trainer.close()
-    write_gif(result.frames, out, fps=4)
+    write_gif(result.frames, out, fps=fps)
     return {
         "return": result.ret,
         "success": result.success,
@@ -100,7 +59,9 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("run", type=Path, help="a bench run folder of an MPC agent")
     parser.add_argument("--out", type=Path, default=Path("imagined.gif"))
-    parser.add_argument("--seed", type=int, default=2_000_000, help="the episode's reset seed")
+    parser.add_argument(
+        "--seed", type=int, default=GIF_SEED_OFFSET, help="the episode's reset seed (default: %(default)s)"
+    )
     parser.add_argument("--size", type=int, default=480, help="frame width and height in pixels")
     args = parser.parse_args(argv)
     if not (args.run / "config.json").exists():

@@ -10,23 +10,23 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike
-from torch import Tensor
 
 __all__ = ["RunningNormalizer"]
 
 
 class RunningNormalizer:
-    """Per-dimension running statistics of a stream of vectors.
+    """Per-dimension running statistics of a stream of vectors: mean, std and the min / max seen.
+
+    The dynamics model reads them (``mean``, ``std``; ``low`` / ``high`` bound imagined states) and keeps
+    its own tensors of them on the device, so this class holds only the numpy statistics.
 
     Args:
         size: the vector size.
         min_std: floor of the standard deviation.
-        low, high: initial min / max (e.g. the observation space's bounds); default: none seen yet.
     """
 
-    def __init__(self, size: int, min_std: float = 0.01, low: ArrayLike | None = None, high: ArrayLike | None = None):
+    def __init__(self, size: int, min_std: float = 0.01) -> None:
         if not (isinstance(size, int) and size >= 1):
             raise ValueError(f"RunningNormalizer size must be a positive int, got {size!r}")
         if not min_std > 0:
@@ -35,8 +35,10 @@ class RunningNormalizer:
         self.count = 0
         self.mean = np.zeros(size)
         self.m2 = np.zeros(size)
-        self.low = np.full(size, np.inf) if low is None else np.array(low, dtype=np.float64).reshape(size)
-        self.high = np.full(size, -np.inf) if high is None else np.array(high, dtype=np.float64).reshape(size)
+        self.low = np.full(size, np.inf)
+        """The smallest value seen per dimension (inf before any)."""
+        self.high = np.full(size, -np.inf)
+        """The largest value seen per dimension (-inf before any)."""
 
     def update(self, batch: ArrayLike) -> None:
         """Fold a batch ``[N, size]`` into the statistics (Chan et al.'s parallel update)."""
@@ -61,21 +63,6 @@ class RunningNormalizer:
         if self.count == 0:
             return np.ones(self.size)
         return np.maximum(np.sqrt(self.m2 / self.count), self.min_std)
-
-    def _stats(self, like: Tensor) -> tuple[Tensor, Tensor]:
-        mean = self.mean if self.count else np.zeros(self.size)
-        return (
-            torch.as_tensor(mean, dtype=like.dtype, device=like.device),
-            torch.as_tensor(self.std, dtype=like.dtype, device=like.device),
-        )
-
-    def normalize(self, x: Tensor) -> Tensor:
-        mean, std = self._stats(x)
-        return (x - mean) / std
-
-    def denormalize(self, x: Tensor) -> Tensor:
-        mean, std = self._stats(x)
-        return x * std + mean
 
     def state_dict(self) -> dict[str, Any]:
         return {

@@ -1,4 +1,5 @@
-"""The two MPC agents: active inference (``ai``) and the same agent without the information term."""
+"""The two MPC agents: active inference (``ai``) and the same agent without the information term, and the
+drawing of what they imagine over their rendered frames (``python -m baselines.imagined`` uses it too)."""
 
 from __future__ import annotations
 
@@ -10,10 +11,53 @@ import numpy as np
 from ai_agent import Agent
 from ai_agent.config import AgentConfig
 from ai_agent.episodes import AgentLearner, EpisodeResult, StepCallback
-from baselines.imagined import add_imagined_markers
 from tilted_envs import TiltedPushingEnv
 
-__all__ = ["MPCTrainer"]
+__all__ = ["MEMBER_COLORS", "MPCTrainer", "add_imagined_markers"]
+
+MEMBER_COLORS = [
+    (0.12, 0.47, 0.71),
+    (1.0, 0.5, 0.05),
+    (0.17, 0.63, 0.17),
+    (0.84, 0.15, 0.16),
+    (0.58, 0.4, 0.74),
+    (0.55, 0.34, 0.29),
+    (0.89, 0.47, 0.76),
+    (0.5, 0.5, 0.5),
+]
+"""One colour per ensemble member (matplotlib's tab10), repeated past eight members."""
+
+
+def add_imagined_markers(env: Any, agent: Any, real_path: list[np.ndarray]) -> None:
+    """Markers for the next ``env.render()``: the members' imagined ball paths and the real one (white).
+
+    ``env`` is a rendering TiltedPushing env (``render_mode="rgb_array"``), ``agent`` an ``ai_agent.Agent``
+    that has just planned; ``real_path`` the ball's table-frame positions so far.
+    """
+    import mujoco
+
+    base = env.unwrapped
+    viewer = base.mujoco_renderer._get_viewer(base.render_mode)  # markers are cleared after every render
+    half = np.asarray(base.layout.accessible_half_extents, dtype=np.float64)
+    # Observation rows 0 and 1 are the ball's table-frame x and y divided by the accessible half-extents.
+    imagined = agent.imagined_observations()[..., :2] * half  # [E, H + 1, 2]
+    radius = base.ball_radius
+
+    def marker(xy: np.ndarray, rgba: tuple[float, ...], size: float) -> None:
+        xyz = np.array([xy[0], xy[1], radius])
+        viewer.add_marker(
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            pos=base.table_to_world(xyz),
+            size=np.full(3, size),
+            rgba=np.array(rgba),
+        )
+
+    for member, path in enumerate(imagined):
+        color = MEMBER_COLORS[member % len(MEMBER_COLORS)]
+        for xy in path[1:]:
+            marker(xy, (*color, 0.8), 0.006)
+    for xy in real_path:
+        marker(np.asarray(xy), (1.0, 1.0, 1.0, 0.9), 0.005)
 
 
 class MPCTrainer(AgentLearner):

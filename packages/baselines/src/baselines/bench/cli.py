@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
 from pathlib import Path
 
 from ai_agent.config import describe_keys
-from baselines.bench import available_cores, prepare_out, run_bench
+from ai_agent.files import FolderInUseError, hold_folder
+from baselines.bench import available_cores, create_out, prepare_out, run_bench
+from baselines.bench.publish import relative_command
 from baselines.config import AGENTS, PRESETS, TASKS, make_bench_config
+from baselines.runner import DEVICES
 
 
 def _list(text: str) -> tuple[str, ...]:
@@ -49,6 +53,13 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--threads", type=int, help="torch threads per job (default: cores // workers)")
     p.add_argument(
+        "--device",
+        default="cpu",
+        choices=DEVICES,
+        help="where the agents' networks run: the MPC agents' and SAC's (default: %(default)s; cuda needs a "
+        "CUDA build of torch, see the README's GPU section)",
+    )
+    p.add_argument(
         "--ray",
         metavar="ADDRESS",
         help="run the jobs on Ray: 'auto' (the cluster of this machine, else a local instance) or an address",
@@ -66,8 +77,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the bench's command line; bad arguments (and a folder another bench holds) are one-line errors."""
     p = parser()
     args = p.parse_args(argv)
+    holding = contextlib.ExitStack()  # the lock on --out, held from the check of its settings to the report
     try:
         preset = args.preset or "default"
         config = make_bench_config(preset, args.overrides)
@@ -92,28 +105,46 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if args.threads is not None and args.threads < 1:
             raise ValueError(f"--threads must be >= 1, got {args.threads}")
+        _check_device(args.device)
         from baselines.config import validate
 
         validate(config)
+        create_out(out)
+        holding.enter_context(hold_folder(out))
         prepare_out(out, config)
-    except ValueError as e:
+    except (ValueError, FolderInUseError) as e:
+        holding.close()
         p.error(str(e))
-    command = "python -m baselines.bench " + shlex.join(sys.argv[1:] if argv is None else argv)
-    result = run_bench(
-        config,
-        out,
-        workers=args.workers,
-        threads=args.threads,
-        ray=args.ray,
-        progress=not args.no_progress,
-        title=preset,
-        command=command,
-    )
+    command = relative_command("python -m baselines.bench " + shlex.join(sys.argv[1:] if argv is None else argv))
+    with holding:
+        result = run_bench(
+            config,
+            out,
+            workers=args.workers,
+            threads=args.threads,
+            ray=args.ray,
+            progress=not args.no_progress,
+            title=preset,
+            command=command,
+            device=args.device,
+        )
     print(f"report: {result.report}")
     if result.failed:
         print(f"{len(result.failed)} run(s) failed: {', '.join(result.failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _check_device(device: str) -> None:
+    """Refuse ``--device cuda`` where torch sees no CUDA device, before any job starts (ValueError)."""
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(
+                f"--device cuda was asked for but no CUDA device is available (torch {torch.__version__}); "
+                "use --device cpu, or install a CUDA build of torch (README, GPU)"
+            )
 
 
 def _recorded_preset(out: Path) -> str:

@@ -139,7 +139,7 @@ def _ray(address: str) -> Iterator[Any]:
     try:
         import ray
     except ImportError as e:
-        raise SystemExit("--ray needs Ray: pip install 'baselines[ray]' (with -c constraints.txt)") from e
+        raise SystemExit("--ray needs Ray: pip install 'tilted-baselines[ray]' (with -c constraints.txt)") from e
     started = not ray.is_initialized()
     if started:
         # "auto": Ray's own rule: join the cluster this machine belongs to (RAY_ADDRESS, `ray start`),

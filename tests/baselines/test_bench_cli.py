@@ -1,0 +1,114 @@
+"""The bench's command line and runner around the runs: failures and exits, the folder lock, the device."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import baselines.runner
+from baselines.bench import make_jobs
+from baselines.bench.cli import main
+from baselines.bench.publish import relative_command
+from baselines.config import make_bench_config
+from baselines.runner import Job, run_job
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _job(tmp_path: Path) -> Job:
+    config = make_bench_config("smoke")
+    return Job("TiltedPushing-v0", "ai", 0, str(tmp_path / "run"), config.to_dict())
+
+
+def test_a_failing_job_is_reported_but_interrupts_and_exits_pass_through(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def fail(job: Job, folder: Path) -> dict[str, object]:
+        raise ValueError("observation must be finite")
+
+    monkeypatch.setattr(baselines.runner, "_run", fail)
+    result = run_job(_job(tmp_path))
+    assert result["status"] == "failed" and "ValueError: observation must be finite" in result["traceback"]
+    assert "observation must be finite" in (tmp_path / "run" / "error.txt").read_text()
+    for stop in (SystemExit(3), KeyboardInterrupt()):
+
+        def stopped(job: Job, folder: Path, stop: BaseException = stop) -> dict[str, object]:
+            raise stop
+
+        monkeypatch.setattr(baselines.runner, "_run", stopped)
+        with pytest.raises(type(stop)):
+            run_job(_job(tmp_path))
+
+
+def test_a_second_bench_on_a_held_folder_is_refused_naming_the_holder(tmp_path: Path) -> None:
+    out = tmp_path / "bench"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys\n"
+            "from ai_agent.files import hold_folder\n"
+            f"with hold_folder({str(out)!r}):\n"
+            "    print('held', flush=True)\n"
+            "    sys.stdin.readline()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        cmd = [sys.executable, "-m", "baselines.bench", "--preset", "smoke", "--out", str(out), "--no-progress"]
+        result = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
+        assert result.returncode == 2, result.stderr[-2000:]
+        last = result.stderr.strip().splitlines()[-1]
+        assert f"{out} is in use by another run (pid {holder.pid} on host" in last, last
+        assert "Traceback" not in result.stderr
+        assert not (out / "bench.json").exists()  # the settings are checked and recorded under the lock only
+    finally:
+        assert holder.stdin is not None
+        holder.stdin.close()
+        holder.wait(timeout=30)
+
+
+def test_device_cuda_without_cuda_is_a_one_line_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    out = tmp_path / "bench"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--preset", "smoke", "--out", str(out), "--device", "cuda", "--no-progress"])
+    assert exit_info.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("python -m baselines.bench: error: --device cuda was asked for but no CUDA device"), last
+    assert not out.exists()
+    with pytest.raises(SystemExit):
+        main(["--device", "tpu"])
+    assert "argument --device: invalid choice: 'tpu'" in capsys.readouterr().err
+
+
+def test_every_job_carries_the_device_to_its_agent(tmp_path: Path) -> None:
+    from baselines.config import agent_config
+
+    config = make_bench_config("smoke")
+    jobs = make_jobs(config, tmp_path, threads=1, device="cuda")
+    assert jobs and all(job.device == "cuda" for job in jobs)
+    assert all(job.device == "cpu" for job in make_jobs(config, tmp_path, threads=1))
+    assert agent_config(config, "ai", 0, jobs[0].device).device == "cuda"
+
+
+def test_recorded_commands_are_relative_to_the_repository() -> None:
+    root = Path("/home/me/repo")
+    command = "python -m baselines.bench --preset long --out /home/me/repo/runs/long --set 'agent.x=[32, 32]'"
+    assert relative_command(command, root) == (
+        "python -m baselines.bench --preset long --out runs/long --set 'agent.x=[32, 32]'"
+    )
+    assert relative_command("python -m baselines.bench --out=/home/me/repo/runs/a", root).endswith("--out=runs/a")
+    elsewhere = "python -m baselines.bench --out /scratch/runs/a"
+    assert relative_command(elsewhere, root) == elsewhere
