@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -295,20 +294,6 @@ def test_agent_load_reads_the_loop_checkpoint_and_the_cli_evaluates_it(tmp_path:
     assert "Pendulum-v1" in result.stdout and "over 2 episodes (seeds 3000000..3000001)" in result.stdout
     result = subprocess.run([*evaluate[:5], str(tmp_path / "nothing")], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 2 and "does not exist" in result.stderr
-
-
-def test_a_one_file_checkpoint_of_the_old_loop_resumes_as_a_checkpoint_folder(tmp_path: Path) -> None:
-    straight = run(RunConfig(ENV_ID, episodes=3, out=tmp_path / "straight", eval_every=2), small_config())
-    old = tmp_path / "old"
-    run(RunConfig(ENV_ID, episodes=2, out=old, eval_every=2), small_config())
-    # What the loop wrote before every run shared the folder format: the agent (with its spaces) beside the rows.
-    state = torch.load(old / "checkpoint" / "runner.pt", weights_only=False)
-    state["agent"] = torch.load(old / "checkpoint" / "agent.pt", weights_only=False)
-    torch.save(state, old / "checkpoint.pt")
-    shutil.rmtree(old / "checkpoint")
-    resumed = run(RunConfig(ENV_ID, episodes=3, out=old, eval_every=2), small_config())
-    assert _strip(resumed) == _strip(straight)
-    assert not (old / "checkpoint.pt").exists() and (old / "checkpoint" / "runner.pt").exists()
 
 
 def test_evaluations_average_several_seeded_episodes(tmp_path: Path) -> None:

@@ -41,4 +41,5 @@ def test_help_lists_every_key_with_its_default_and_doc() -> None:
     ).stdout
     for key in ("eval_episodes = 5", "sac.learning_starts = 1000", "sac_her.n_sampled_goal = 4", "agent.KEY"):
         assert key in bench
-    assert len(describe_keys(make_bench_config("default"))) == 37
+    assert "non_intrinsic_actions = 'sample'" in bench
+    assert len(describe_keys(make_bench_config("default"))) == 38

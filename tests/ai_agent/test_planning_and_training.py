@@ -72,7 +72,7 @@ def test_the_plan_cache_compares_raw_states_in_the_current_units() -> None:
     assert float(cache.nearest(query, 1)[0]) == 0.5
 
 
-def test_the_agent_s_cache_stores_raw_observations_and_converts_old_checkpoints() -> None:
+def test_the_agent_s_cache_stores_raw_observations() -> None:
     import gymnasium as gym
 
     from ai_agent import Agent, make_config
@@ -87,14 +87,6 @@ def test_the_agent_s_cache_stores_raw_observations_and_converts_old_checkpoints(
     agent.act(observation)
     assert agent.planner.cache is not None
     torch.testing.assert_close(agent.planner.cache.states[0], torch.as_tensor(observation))  # raw, not normalized
-    # A checkpoint from before (normalized states, no marker) is brought back to raw units on load.
-    state = agent.state_dict()
-    state["cache"] = {k: v for k, v in state["cache"].items() if k != "raw_states"}
-    state["cache"]["states"] = agent.dynamics.normalize_obs(state["cache"]["states"])
-    other = Agent(space, gym.spaces.Box(-1.0, 1.0, (1,), np.float32), config)
-    other.load_state_dict(state)
-    assert other.planner.cache is not None
-    torch.testing.assert_close(other.planner.cache.states[0], torch.as_tensor(observation), atol=1e-5, rtol=0)
 
 
 def test_colored_noise_has_unit_variance_and_long_correlations() -> None:

@@ -27,14 +27,6 @@ def _params(model: SAC) -> list[torch.Tensor]:
     return [p.detach().clone() for p in model.policy.parameters()]
 
 
-def test_seeded_resets_use_seed_plus_reset_count() -> None:
-    env = SeededResets(gym.make(TASK), seed=7)
-    first, _ = env.reset(seed=123)  # the caller's seed is ignored: reset 0 uses 7
-    second, _ = env.reset()
-    assert np.array_equal(first, gym.make(TASK).reset(seed=7)[0])
-    assert np.array_equal(second, gym.make(TASK).reset(seed=8)[0])
-
-
 def test_episode_wise_training_equals_one_long_sb3_learn() -> None:
     trainer = SACTrainer(TASK, SMALL, seed=3, total_steps=1_000)
     results = [trainer.train_episode(3 + e) for e in range(3)]
@@ -71,6 +63,35 @@ def test_save_and_load_continue_bit_for_bit(tmp_path: Path, her: bool) -> None:
     assert got == expected
     for a, b in zip(_params(straight.model), _params(second.model), strict=True):
         assert torch.equal(a, b)
+
+
+def test_a_budget_raised_after_the_buffer_filled_goes_on_as_a_longer_run(tmp_path: Path) -> None:
+    # One trainer after the other: SB3 draws from the process-global generators, which SAC(seed=...) reseeds.
+    straight = SACTrainer(TASK, SMALL, seed=4, total_steps=120)
+    expected = [straight.train_episode(4 + e).ret for e in range(4)]
+    # The buffer is sized to the run (min(buffer_size, steps)): a 2-episode run fills its 60 exactly.
+    short = SACTrainer(TASK, SMALL, seed=4, total_steps=60)
+    for e in range(2):
+        short.train_episode(4 + e)
+    assert short.model.replay_buffer.full and short.model.replay_buffer.pos == 0
+    short.save(tmp_path)
+    longer = SACTrainer(TASK, SMALL, seed=4, total_steps=120)
+    longer.load(tmp_path)
+    assert not longer.model.replay_buffer.full and longer.model.replay_buffer.pos == 60
+    assert [longer.train_episode(4 + e).ret for e in range(2, 4)] == expected[2:]
+
+
+def test_the_published_policy_acts_as_the_trained_agent_and_cannot_resume(tmp_path: Path) -> None:
+    trainer = SACTrainer(TASK, SMALL, seed=5, total_steps=1_000)
+    for e in range(2):
+        trainer.train_episode(5 + e)
+    trainer.save_policy(tmp_path)
+    assert (tmp_path / "sac.pt").stat().st_size < 100_000  # the actor alone (16 x 16 here)
+    published = SACTrainer(TASK, SMALL, seed=0, total_steps=1_000)
+    published.load(tmp_path, replay_buffer=False)
+    assert published.evaluate(123).ret == trainer.evaluate(123).ret
+    with pytest.raises(ValueError, match=r"holds the policy alone .* cannot resume"):
+        SACTrainer(TASK, SMALL, seed=0, total_steps=1_000).load(tmp_path)
 
 
 def test_deterministic_evaluation_does_not_disturb_training() -> None:

@@ -21,13 +21,19 @@ def test_presets_build_and_differ_only_where_documented() -> None:
     assert smoke.tasks == TASKS and smoke.agents == AGENTS
 
 
-def test_mpc_agents_differ_only_in_the_information_term() -> None:
+def test_mpc_agents_differ_only_in_the_information_term_and_the_baseline_s_action_sampling() -> None:
     config = make_bench_config("default", ["agent.planner.iterations=4"])
     ai, plain = agent_config(config, "ai", 3), agent_config(config, "non-intrinsic", 3)
     assert ai.objective.intrinsic and not plain.objective.intrinsic
-    plain.objective.intrinsic = True
+    # The paper's non-intrinsic baseline explores with Gaussian action noise; the ai agent takes the mean.
+    assert ai.planner.action_selection == "mean" and plain.planner.action_selection == "sample"
+    plain.objective.intrinsic, plain.planner.action_selection = True, "mean"
     assert ai.to_dict() == plain.to_dict()
     assert ai.planner.iterations == 4 and ai.seed == 3
+    twin = agent_config(make_bench_config("default", ["non_intrinsic_actions=mean"]), "non-intrinsic", 3)
+    assert twin.planner.action_selection == "mean"  # the deterministic twin
+    with pytest.raises(ValueError, match=r"non_intrinsic_actions='noise' is not allowed; choose one of 'sample'"):
+        make_bench_config("default", ["non_intrinsic_actions=noise"])
 
 
 def test_config_round_trips_through_a_dict() -> None:
@@ -111,8 +117,11 @@ def test_a_folder_of_another_bench_is_refused(tmp_path: Path) -> None:
 
     prepare_out(tmp_path, make_bench_config("smoke"))
     prepare_out(tmp_path, make_bench_config("smoke", ["seeds=3"]))  # selecting more jobs is fine
-    with pytest.raises(ValueError, match="holds a bench with other settings \\(episodes: 3 there, 9 now\\)"):
-        prepare_out(tmp_path, make_bench_config("smoke", ["episodes=9"]))
+    with pytest.raises(ValueError, match="holds a bench with other settings \\(eval_every: 2 there, 3 now\\)"):
+        prepare_out(tmp_path, make_bench_config("smoke", ["eval_every=3"]))
+    prepare_out(tmp_path, make_bench_config("smoke", ["episodes=9"]))  # a raised budget goes on
+    with pytest.raises(ValueError, match="trained longer \\(episodes: 9 there, 3 now\\)"):
+        prepare_out(tmp_path, make_bench_config("smoke"))
 
 
 def test_a_bench_recorded_before_a_new_section_resumes_and_records_it(tmp_path: Path) -> None:

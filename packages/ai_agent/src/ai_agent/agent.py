@@ -18,7 +18,7 @@ from gymnasium import spaces
 from torch import Tensor
 
 from ai_agent.config import AgentConfig, make_config
-from ai_agent.files import atomic_write
+from ai_agent.files import atomic_write, load_checkpoint
 from ai_agent.models.dynamics import EnsembleDynamics
 from ai_agent.objectives.free_energy import ExpectedFreeEnergy
 from ai_agent.planning.cem import CrossEntropyPlanner
@@ -63,12 +63,15 @@ class Agent:
         self.observation_space, self.action_space = obs_space, act_space
         self.device = torch.device(c.device)
         self.obs_size, self.action_size = obs_space.shape[0], act_space.shape[0]
-        # Parameter initialization draws from torch's global generator; everything after from our own.
-        torch.manual_seed(c.seed)
         self.generator = torch.Generator(device=self.device).manual_seed(c.seed)
         self.rng = np.random.default_rng(c.seed)
 
-        self.dynamics = EnsembleDynamics(self.obs_size, self.action_size, c.model).to(self.device)
+        # torch's layers initialize their parameters from the global generator: seed it for them inside a
+        # fork, so that building an agent leaves the caller's global random state as it was. Everything the
+        # agent draws afterwards comes from its own generators.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(c.seed)
+            self.dynamics = EnsembleDynamics(self.obs_size, self.action_size, c.model).to(self.device)
         if c.model.imagined_state_bounds == "space":
             # Infinite bounds of the space clip nothing.
             space_low = np.asarray(obs_space.low, dtype=np.float64)
@@ -88,7 +91,6 @@ class Agent:
         self._current: dict[str, list[Any]] = {"obs": [], "act": [], "rew": []}
         self._planning_time = 0.0
         self._planning_steps = 0
-        self._last_info: dict[str, float] = {}
         # Diagnostics of the executed plans draw from their own generator, so that switching them off (or
         # changing them) leaves the agent's behaviour unchanged.
         self.diagnostics_generator = torch.Generator(device=self.device).manual_seed(c.seed + 1)
@@ -133,18 +135,87 @@ class Agent:
                 return self.objective(state, candidates, evaluation=evaluation, generator=generator)[0]
 
             raw = torch.as_tensor(observation, dtype=torch.float32, device=self.device)
-            plan, info = self.planner.plan(objective, state, generator, remember=not evaluation, cache_key=raw)
+            replays = self._replay_proposals(state, generator) if evaluation else None
+            plan, info = self.planner.plan(
+                objective, state, generator, remember=not evaluation, cache_key=raw, extra=replays
+            )
             self.last_plan, self._last_state = plan, state
+            scaled = plan[0]
             if not evaluation:
                 diagnosis = self.objective.diagnose(state, plan, self.diagnostics_generator)
                 for key, value in {**diagnosis, "value_spread": info["value_spread"]}.items():
                     self._diagnostics.setdefault(key, []).append(value)
-        first = self.objective.to_env_actions(plan[0]).cpu().numpy()
+                if self.config.planner.action_selection == "sample":
+                    assert self.planner.last_std is not None
+                    std = self.planner.last_std[0].clamp_min(self.config.planner.min_action_std)
+                    noise = torch.randn(scaled.shape, generator=self.generator, device=self.device)
+                    scaled = (scaled + std * noise).clamp(-1.0, 1.0)
+        first = self.objective.to_env_actions(scaled).cpu().numpy()
         self._planning_time += time.perf_counter() - start
         self._planning_steps += 1
-        self._last_info = info
         action: np.ndarray = np.clip(first, low, high).astype(np.float32)
         return action
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """stable-baselines3's policy interface: the evaluation action (information term off) and no
+        recurrent state, so that ``evaluate_policy(agent, env)`` and rl-zoo-style scripts work unchanged.
+
+        ``observation`` is one observation or a batch of one (a ``VecEnv`` of one env); the actions come
+        back in the same shape. ``episode_start`` (SB3 passes it every step) starts a new plan where it is
+        true: the planner's warm start does not carry over from another episode. Planning is sequential
+        and stateful, so a batch of several envs is refused. ``deterministic=False`` is refused too: the
+        exploring actions are those of training (``act`` followed by ``observe``), which change the agent.
+        """
+        if not deterministic:
+            raise ValueError(
+                "predict(deterministic=False) is not offered: the agent explores only while it trains "
+                "(act + observe + end_episode); predict gives its evaluation action"
+            )
+        obs = np.asarray(observation, dtype=np.float32)
+        batched = obs.ndim == 2
+        if batched and obs.shape[0] != 1:
+            raise ValueError(f"predict plans for one env at a time, got a batch of {obs.shape[0]} observations")
+        if episode_start is not None and bool(np.any(episode_start)):
+            self.planner.reset()
+            self.objective.start_episode()
+        action = self.act(obs[0] if batched else obs, evaluation=True)
+        self._planning_time, self._planning_steps = 0.0, 0  # predict keeps no episode statistics
+        return (action[None] if batched else action), None
+
+    def _replay_proposals(self, state: Tensor, generator: torch.Generator) -> Tensor | None:
+        """``planner.replay_episodes``: candidates ``[M, H, A]`` in [-1, 1] from the best training episodes.
+
+        Each of the highest-return stored episodes contributes the actions it executed from its state
+        nearest (in today's normalized units) to ``state``, padded with the middle of the action space to
+        the horizon, and ``replay_samples - 1`` copies with Gaussian noise of std ``replay_std``.
+        """
+        c = self.config.planner
+        episodes = self.buffer.episodes
+        if c.replay_episodes == 0 or not episodes:
+            return None
+        returns = np.array([float(ep.rewards.sum()) for ep in episodes])
+        best = np.argsort(-returns, kind="stable")[: c.replay_episodes]
+        low = torch.as_tensor(self.action_space.low, dtype=torch.float32, device=self.device)
+        high = torch.as_tensor(self.action_space.high, dtype=torch.float32, device=self.device)
+        sequences = []
+        for index in best:
+            episode = episodes[int(index)]
+            observations = torch.as_tensor(episode.observations[:-1], dtype=torch.float32, device=self.device)
+            nearest = int(torch.cdist(state.view(1, -1), self.dynamics.normalize_obs(observations)).argmin())
+            actions = torch.as_tensor(episode.actions[nearest : nearest + c.horizon], device=self.device)
+            sequence = torch.zeros(c.horizon, self.action_size, device=self.device)
+            sequence[: len(actions)] = 2.0 * (actions - low) / (high - low) - 1.0
+            sequences.append(sequence)
+        replayed = torch.stack(sequences).repeat_interleave(c.replay_samples, dim=0)  # [k * samples, H, A]
+        noise = c.replay_std * torch.randn(replayed.shape, generator=generator, device=self.device)
+        noise[:: c.replay_samples] = 0.0  # the first of each episode's copies is exactly what it executed
+        return (replayed + noise).clamp(-1.0, 1.0)
 
     def observe(
         self,
@@ -286,19 +357,26 @@ class Agent:
 
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict[str, Any]:
+        """Everything that ``load_state_dict`` needs to continue exactly, as tensors and plain Python values
+        only (what ``torch.load(weights_only=True)`` reads)."""
+        cache = self.planner.cache.state_dict() if self.planner.cache is not None else None
+        if cache is not None and torch.equal(cache["states"], self._planned_observations()):
+            # The cache's states are the observations of the planned training steps, which the buffer holds.
+            cache = {**cache, "states": None}
         return {
+            "format": CHECKPOINT_FORMAT,
             "config": self.config.to_dict(),
             "dynamics": self.dynamics.state_dict(),
             "normalizers": {
-                n: getattr(self.dynamics, n).state_dict() for n in ("obs_norm", "action_norm", "reward_norm")
+                n: _tensors(getattr(self.dynamics, n).state_dict()) for n in ("obs_norm", "action_norm", "reward_norm")
             },
             "optimizer": self.trainer.optimizer.state_dict(),
             "buffer": self.buffer.state_dict(),
-            "cache": self.planner.cache.state_dict() if self.planner.cache is not None else None,
+            "cache": cache,
             "objective": {
-                "reward_weight": self.objective.reward_weight,
-                "reward_max": self.objective._reward_max,
-                "reward_avg": self.objective._reward_avg,
+                "reward_weight": float(self.objective.reward_weight),
+                "reward_max": float(self.objective._reward_max),
+                "reward_avg": float(self.objective._reward_avg),
             },
             "episodes_seen": self.episodes_seen,
             "torch_rng": self.generator.get_state(),
@@ -307,20 +385,25 @@ class Agent:
             "numpy_rng": self.rng.bit_generator.state,
         }
 
+    def _planned_observations(self) -> Tensor:
+        """The observations the planner was called on in training, in order: every step of every stored
+        episode after the random ones (what the plan cache stores while it has not wrapped around)."""
+        episodes = self.buffer.episodes[self.config.random_episodes :]
+        if not episodes:
+            return torch.zeros(0, self.obs_size)
+        return torch.from_numpy(np.concatenate([e.observations[:-1] for e in episodes])).float()
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.dynamics.load_state_dict(state["dynamics"])
         for name, value in state["normalizers"].items():
-            getattr(self.dynamics, name).load_state_dict(value)
+            getattr(self.dynamics, name).load_state_dict(_arrays(value))
         self.dynamics.refresh_normalizers()
         self.trainer.optimizer.load_state_dict(state["optimizer"])
         self.buffer.load_state_dict(state["buffer"])
         if self.planner.cache is not None and state["cache"] is not None:
             cache = dict(state["cache"])
-            if not cache.get("raw_states", False):
-                # Written when the cache held normalized states: back to raw units with today's statistics
-                # (the ones each was normalized with are gone; the proposals only need neighbours).
-                d = self.dynamics
-                cache["states"] = cache["states"].to(self.device) * d.obs_std + d.obs_mean
+            if cache["states"] is None:
+                cache["states"] = self._planned_observations()
             self.planner.cache.load_state_dict(cache)
         o = state["objective"]
         self.objective.reward_weight, self.objective._reward_max, self.objective._reward_avg = (
@@ -330,38 +413,63 @@ class Agent:
         )
         self.episodes_seen = int(state["episodes_seen"])
         self.generator.set_state(state["torch_rng"])
-        if "diagnostics_rng" in state:  # absent in checkpoints written before the diagnostics existed
-            self.diagnostics_generator.set_state(state["diagnostics_rng"])
-        if "evaluation_rng" in state:  # absent in checkpoints written before evaluations had their own
-            self.evaluation_generator.set_state(state["evaluation_rng"])
+        self.diagnostics_generator.set_state(state["diagnostics_rng"])
+        self.evaluation_generator.set_state(state["evaluation_rng"])
         self.rng.bit_generator.state = state["numpy_rng"]
 
     def save(self, path: str | Path) -> None:
         """Write everything needed to continue exactly where the agent is (atomically)."""
-        state = {"observation_space": self.observation_space, "action_space": self.action_space, **self.state_dict()}
+        spaces_ = {
+            "observation_space": _box_state(self.observation_space),
+            "action_space": _box_state(self.action_space),
+        }
+        state = {**spaces_, **self.state_dict()}
         atomic_write(path, lambda tmp: torch.save(state, tmp))
 
     @classmethod
-    def load(cls, path: str | Path, device: str | None = None, env: Any = None) -> Agent:
-        """An agent from ``save``'s file (a run's ``checkpoint/agent.pt``) or from the one-file
-        ``checkpoint.pt`` the loop wrote before. One written before the loop recorded the spaces needs ``env``
-        (an env of the task, or its id) for them."""
-        state = torch.load(Path(path), map_location=device or "cpu", weights_only=False)
-        if "agent" in state and "config" not in state:  # the loop's old one-file checkpoint: the agent beside its rows
-            state = state["agent"]
-        if "config" not in state:
-            raise ValueError(f"{path} is not an agent checkpoint (no agent config in it)")
-        if "observation_space" not in state:
-            if env is None:
-                raise ValueError(f"{path} does not record the env's spaces: pass env=<the env or its id>")
-            if isinstance(env, str):
-                import gymnasium as gym
+    def load(cls, path: str | Path, device: str | None = None) -> Agent:
+        """An agent from ``save``'s file (a run's ``checkpoint/agent.pt``).
 
-                env = gym.make(env)
-            state = {**state, "observation_space": env.observation_space, "action_space": env.action_space}
+        The file is read with ``torch.load(weights_only=True)``: tensors and plain values only, so a file from
+        anyone cannot run code here. A file that needs more (another program's pickle, or an agent file of
+        another format) is refused with a ValueError that says so.
+        """
+        state = load_checkpoint(path, "an agent", map_location=device or "cpu")
+        if state.get("format") != CHECKPOINT_FORMAT or "config" not in state:
+            raise ValueError(
+                f"{path} is not an agent checkpoint of format {CHECKPOINT_FORMAT} (found format "
+                f"{state.get('format', 'none')}): it was written by another version of ai_agent or is not an agent's"
+            )
         config = AgentConfig.from_dict(state["config"])
         if device is not None:
             config.device = device
-        agent = cls(state["observation_space"], state["action_space"], config)
+        agent = cls(_box(state["observation_space"]), _box(state["action_space"]), config)
         agent.load_state_dict(state)
         return agent
+
+
+CHECKPOINT_FORMAT = 2
+"""The version of ``Agent.save``'s file. 2: tensors and plain values only (``weights_only`` loads)."""
+
+
+def _tensors(state: dict[str, Any]) -> dict[str, Any]:
+    """numpy arrays as tensors (``weights_only`` loads no numpy objects); everything else as it is."""
+    return {k: torch.from_numpy(np.array(v)) if isinstance(v, np.ndarray) else v for k, v in state.items()}
+
+
+def _arrays(state: dict[str, Any]) -> dict[str, Any]:
+    """``_tensors``' inverse."""
+    return {k: v.numpy() if isinstance(v, Tensor) else v for k, v in state.items()}
+
+
+def _box_state(space: spaces.Box) -> dict[str, Any]:
+    return {
+        "low": torch.from_numpy(np.array(space.low)),
+        "high": torch.from_numpy(np.array(space.high)),
+        "dtype": str(space.dtype),
+    }
+
+
+def _box(state: dict[str, Any]) -> spaces.Box:
+    dtype = np.dtype(state["dtype"])
+    return spaces.Box(state["low"].numpy().astype(dtype), state["high"].numpy().astype(dtype), dtype=dtype)

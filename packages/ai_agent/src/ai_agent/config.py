@@ -111,6 +111,27 @@ class PlannerConfig:
     """Past states whose cached plans seed the ``proposals``."""
     cache_size: int = 50_000
     """Planned (state, plan) pairs remembered for the proposals (oldest replaced first)."""
+    cache_dtype: Literal["float32", "uint8"] = "float32"
+    """How the cache keeps each plan's mean and std: ``float32``, or ``uint8`` (8 bits, steps of 2/255 over
+    [-1, 1] for the mean and 1/255 for the std; a quarter of the size, used in memory as on disk, so resuming
+    stays exact). The cache is most of a checkpoint after a few hundred episodes."""
+    action_selection: Literal["mean", "sample"] = "mean"
+    """The action executed in training: ``mean``, the first step of the final CEM mean (the original's
+    default); ``sample``, a draw from the first step's final CEM Gaussian N(mean, max(std, min_action_std)),
+    clipped to the action space (the original's ``--gaussian-action-noise``: the Gaussian exploration of the
+    paper's non-intrinsic baseline). Evaluations always take the mean."""
+    min_action_std: float = 0.0
+    """Floor of the std that ``action_selection="sample"`` draws with, in [-1, 1] units (the original's 0)."""
+    replay_episodes: int = 0
+    """Evaluation only (0 = off, the original): the training episodes with the highest returns (this many)
+    each propose, at every evaluation step, the actions they executed from their state nearest to the current
+    one (the rest of the horizon: the middle of the action space) as extra iteration-0 candidates. Without
+    them an evaluation plans from random samples and the plan cache, which hold no sequence that reaches a
+    sparse reward the model sees only a few steps away from (docs/agent.md, "Evaluation")."""
+    replay_samples: int = 10
+    """Candidates per replayed episode: its executed actions and ``replay_samples - 1`` noisy copies."""
+    replay_std: float = 0.1
+    """Std of the noisy copies of a replayed action sequence, in [-1, 1] units."""
 
 
 @dataclass
@@ -145,7 +166,8 @@ class ObjectiveConfig:
     """The units w multiplies: ``raw``, the expected return in the env's own units (the original; w = 10^6
     is tuned to the tilted tasks' rewards), or ``normalized``, the return divided by the reward normalizer's
     std, so that the balance between information and reward does not depend on the task's reward scale
-    (w ~ 10^2 there; docs/agent.md). Use ``normalized`` on tasks other than the tilted ones."""
+    (w of order 1-100 there; the sparse-goal toy of docs/agent.md used 10). Use ``normalized`` on tasks other
+    than the tilted ones."""
     adaptive_weight: Literal["none", "max", "avg"] = "none"
     """Grow w with the rewards seen: ``max`` (the largest episode return so far) or ``avg`` (a running
     mean of the step rewards), each times ``adaptive_scale``; ``none`` keeps w fixed (the original)."""
@@ -199,10 +221,10 @@ def _paper() -> AgentConfig:
 def _fast() -> AgentConfig:
     """Cheaper planning and fitting, measured against ``paper`` by benchmarks/planner_speed.py.
 
-    iCEM-style: 10 iterations with a population that shrinks by 1.3 per iteration (300 -> 28, about 1,200
-    candidates instead of 6,500), colored noise, 30 % of the elites kept, warm start from the shifted
-    previous plan, 100 cached-plan proposals; fitting with 150 gradient steps of 16 windows and a 5-level
-    loss.
+    iCEM-style: 10 iterations with a population that shrinks by 1.3 per iteration but never below 2 x the
+    20 elites (300, 231, 178, ..., 48, 40, 40: 1,222 candidates instead of 6,500), colored noise, 30 % of
+    the elites kept, warm start from the shifted previous plan, 100 cached-plan proposals; fitting with 150
+    gradient steps of 16 windows and a 5-level loss.
     """
     config = AgentConfig()
     config.planner = PlannerConfig(

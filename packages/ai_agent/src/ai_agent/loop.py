@@ -10,7 +10,8 @@ scripted policy) for a number of episodes in an ``out`` folder::
 Episode ``e`` resets the env with ``seed + e``; before every episode ``e`` with ``(e + 1) % eval_every ==
 0`` (once the learner's random episodes are over) it runs ``eval_episodes`` evaluation episodes from
 ``evaluation_seeds`` and records their mean return and success rate. Every ``checkpoint_every`` episodes
-(and after the last) it writes the metrics and the checkpoint; ``run_loop`` on the same folder resumes
+(and after the last) it writes the metrics and the checkpoint, and after the last training episode it
+evaluates the final model once more (``final_eval.json``); ``run_loop`` on the same folder resumes
 from there, and its metrics then equal those of an uninterrupted run (the learner's random generators are
 part of its checkpoint). :class:`Recorder` objects add their own columns and state (the bench's
 visitation grid).
@@ -37,7 +38,6 @@ import torch
 from ai_agent.agent import Agent
 from ai_agent.config import AgentConfig
 from ai_agent.episodes import (
-    AGENT_FILE,
     EVAL_SEED_OFFSET,
     AgentLearner,
     EpisodeResult,
@@ -47,12 +47,13 @@ from ai_agent.episodes import (
     run_episode,
     step_counter,
 )
-from ai_agent.files import atomic_write, replace_folder
+from ai_agent.files import atomic_write, atomic_write_text, hold_folder, load_checkpoint, replace_folder
 
 __all__ = [
     "CHECKPOINT",
     "DIAGNOSTIC_FIELDS",
     "EVAL_SEED_OFFSET",
+    "FINAL_EVALUATION",
     "METRIC_FIELDS",
     "RUN_STATE",
     "TIMING_FIELDS",
@@ -61,6 +62,7 @@ __all__ = [
     "evaluation_seeds",
     "find_checkpoint",
     "log_scalars",
+    "read_final_evaluation",
     "read_metrics",
     "rollout",
     "run",
@@ -105,8 +107,8 @@ CHECKPOINT = "checkpoint"
 """The checkpoint folder of a run (``<CHECKPOINT>.old`` while one replaces another)."""
 RUN_STATE = "runner.pt"
 """The loop's file in a checkpoint folder, written last: a folder that holds it is complete."""
-LEGACY_CHECKPOINT = "checkpoint.pt"
-"""The one-file checkpoint ``run`` wrote before every run shared the folder format (read, then converted)."""
+FINAL_EVALUATION = "final_eval.json"
+"""The evaluation of the model after the last training episode: ``eval_episodes`` episodes, as the rows'."""
 
 
 class Recorder(Protocol):
@@ -173,11 +175,40 @@ def run_loop(
         raise ValueError(f"the metrics fields do not name the recorders' columns {missing}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    with hold_folder(out):  # a second process on the same folder is refused, naming this one
+        return _run_loop(
+            learner,
+            out,
+            episodes,
+            seed,
+            eval_every,
+            eval_episodes,
+            checkpoint_every,
+            fields,
+            recorders,
+            progress,
+            on_step,
+        )
+
+
+def _run_loop(
+    learner: Learner,
+    out: Path,
+    episodes: int,
+    seed: int,
+    eval_every: int,
+    eval_episodes: int,
+    checkpoint_every: int,
+    fields: Sequence[str],
+    recorders: Sequence[Recorder],
+    progress: Callable[[dict[str, Any]], None] | None,
+    on_step: Callable[[str, int], None] | None,
+) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     start, wall_offset, env_steps = 0, 0.0, 0
     checkpoint = find_checkpoint(out)
     if checkpoint is not None:
-        state = torch.load(checkpoint / RUN_STATE, weights_only=False)
+        state = load_checkpoint(checkpoint / RUN_STATE, "a run's")
         learner.load(checkpoint)
         for recorder in recorders:
             recorder.load_state_dict(state[recorder.name])
@@ -210,13 +241,15 @@ def run_loop(
             write_metrics(out / "metrics.csv", rows, list(fields))
             if writer is not None:
                 writer.flush()
-            state = {
-                "rows": rows,
-                "episode": episode,
-                "wall_s": rows[-1]["wall_s"],
-                "env_steps": env_steps,
-                **{r.name: r.state_dict() for r in recorders},
-            }
+            state = _plain(
+                {
+                    "rows": rows,
+                    "episode": episode,
+                    "wall_s": rows[-1]["wall_s"],
+                    "env_steps": env_steps,
+                    **{r.name: r.state_dict() for r in recorders},
+                }
+            )
 
             def fill(folder: Path, state: dict[str, Any] = state) -> None:
                 learner.save(folder)
@@ -227,7 +260,51 @@ def run_loop(
             progress(rows[-1])
     if writer is not None:
         writer.close()
+    if episodes > learner.random_episodes and not _final_evaluation_done(out, episodes):
+        # The model as trained to the end (the evaluations in the rows come before their episode). It runs
+        # after the last checkpoint, so a run extended later continues from the model before it.
+        seeds = evaluation_seeds(seed, episodes, eval_episodes)
+        results = [
+            learner.evaluate(s, on_step=step_counter(f"final eval {k + 1}/{len(seeds)}", on_step))
+            for k, s in enumerate(seeds)
+        ]
+        final = {
+            "episodes": episodes,
+            "eval_return": float(np.mean([r.ret for r in results])),
+            "eval_success": float(np.mean([r.success for r in results])),
+            "returns": [float(r.ret) for r in results],
+            "seeds": seeds,
+        }
+        atomic_write_text(out / FINAL_EVALUATION, json.dumps(final, indent=2) + "\n")
     return rows
+
+
+def _final_evaluation_done(out: Path, episodes: int) -> bool:
+    path = out / FINAL_EVALUATION
+    return path.exists() and json.loads(path.read_text()).get("episodes") == episodes
+
+
+def read_final_evaluation(out: str | Path) -> dict[str, Any] | None:
+    """The evaluation after a run's last training episode (``final_eval.json``), or None if it has none."""
+    path = Path(out) / FINAL_EVALUATION
+    if not path.exists():
+        return None
+    data: dict[str, Any] = json.loads(path.read_text())
+    return data
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with numpy arrays as tensors and numpy scalars as Python numbers: what ``torch.load``
+    reads with ``weights_only=True``."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(_plain(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.array(value))
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def tensorboard_writer(folder: Path) -> Any:
@@ -274,18 +351,17 @@ def run(
     _check_counts(episodes=config.episodes, eval_every=config.eval_every, eval_episodes=config.eval_episodes)
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
-    if find_checkpoint(out) is not None or (out / LEGACY_CHECKPOINT).exists():
+    if find_checkpoint(out) is not None:
         check_same_run(out, config, agent_config)
     kwargs = dict(config.env_kwargs)
     if config.max_episode_steps is not None:
         kwargs["max_episode_steps"] = config.max_episode_steps
     env = gym.make(config.env_id, **kwargs)
-    _convert_legacy_checkpoint(out)
     # On resume, run_loop replaces this agent with the checkpoint's (whose config is the recorded one).
     learner = AgentLearner(env, Agent(env.observation_space, env.action_space, agent_config))
     if find_checkpoint(out) is None:
-        (out / "config.json").write_text(
-            json.dumps({"run": _jsonable(config), "agent": agent_config.to_dict()}, indent=2)
+        atomic_write_text(
+            out / "config.json", json.dumps({"run": _jsonable(config), "agent": agent_config.to_dict()}, indent=2)
         )
     try:
         return run_loop(
@@ -300,22 +376,6 @@ def run(
         )
     finally:
         learner.close()
-
-
-def _convert_legacy_checkpoint(out: Path) -> None:
-    """Rewrite a one-file ``checkpoint.pt`` (the agent's state beside the rows) as a checkpoint folder."""
-    legacy = out / LEGACY_CHECKPOINT
-    if not legacy.exists() or find_checkpoint(out) is not None:
-        return
-    state = torch.load(legacy, map_location="cpu", weights_only=False)
-    agent_state = state.pop("agent")
-
-    def fill(folder: Path) -> None:
-        torch.save(agent_state, folder / AGENT_FILE)  # Agent.save's format: the spaces beside the state
-        torch.save(state, folder / RUN_STATE)
-
-    replace_folder(out / CHECKPOINT, fill)
-    legacy.unlink()
 
 
 def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> None:

@@ -90,10 +90,31 @@ class ReplayBuffer:
         return np.stack(obs), np.stack(act), np.stack(rew), None if valid.all() else valid.astype(np.float32)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"episodes": [(e.observations, e.actions, e.rewards) for e in self.episodes]}
+        """The episodes as four tensors (every episode's observations, actions and rewards one after the
+        other, and their lengths): plain tensors load with ``torch.load(weights_only=True)``, and a buffer that
+        grows only appends to them, which keeps the difference between two checkpoints small."""
+        if not self.episodes:
+            return {
+                "observations": torch.zeros(0),
+                "actions": torch.zeros(0),
+                "rewards": torch.zeros(0),
+                "lengths": torch.zeros(0, dtype=torch.int64),
+            }
+        return {
+            "observations": torch.from_numpy(np.concatenate([e.observations for e in self.episodes])),
+            "actions": torch.from_numpy(np.concatenate([e.actions for e in self.episodes])),
+            "rewards": torch.from_numpy(np.concatenate([e.rewards for e in self.episodes])),
+            "lengths": torch.tensor([len(e.actions) for e in self.episodes], dtype=torch.int64),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.episodes = [Episode(o, a, r) for o, a, r in state["episodes"]]
+        lengths = state["lengths"].tolist()
+        observations, actions, rewards = (state[k].numpy() for k in ("observations", "actions", "rewards"))
+        self.episodes = []
+        o = a = 0
+        for t in lengths:
+            self.episodes.append(Episode(observations[o : o + t + 1], actions[a : a + t], rewards[a : a + t]))
+            o, a = o + t + 1, a + t
 
 
 def multi_step_loss(

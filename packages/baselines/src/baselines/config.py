@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from ai_agent.config import PRESETS as AGENT_PRESETS
 from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config
@@ -105,7 +105,8 @@ class BenchConfig:
     maze_episodes: int = 40
     """Training episodes of the MPC agents on TiltedPushingMaze-v0."""
     sac_episode_factor: int = 10
-    """SAC and SAC + HER train this many times as many episodes (their episodes cost ~100x less wall time)."""
+    """SAC and SAC + HER train this many times as many episodes (their episodes cost about 9-28x less wall
+    time than the MPC agents': the bench's cost table, 28 for ai and 9.5 for non-intrinsic against 1 for SAC)."""
     eval_every: int = 10
     """Evaluate (information term off / deterministic SAC policy) before every eval_every-th episode."""
     eval_episodes: int = 5
@@ -122,6 +123,10 @@ class BenchConfig:
     """The ai_agent preset of both MPC agents."""
     agent: list[str] = field(default_factory=list)
     """ai_agent overrides (``key=value``) applied to the preset, e.g. ``planner.iterations=5``."""
+    non_intrinsic_actions: Literal["sample", "mean"] = "sample"
+    """How the ``non-intrinsic`` agent acts in training (its ``planner.action_selection``): ``sample``, Gaussian
+    exploration from the final CEM distribution, the paper's baseline; ``mean``, the deterministic twin of
+    ``ai``, whose only exploration is its model's error. The ``ai`` agent always takes the mean."""
     sac: SACConfig = field(default_factory=SACConfig)
     """SAC's hyperparameters (``sac.KEY=VALUE``)."""
     sac_her: HERConfig = field(default_factory=HERConfig)
@@ -207,7 +212,9 @@ def _long() -> BenchConfig:
         checkpoint_every=5,
         # The paper's estimator, stated so that the settings recorded with a long bench pin it: a change of
         # the fast preset's defaults cannot slip into a run that resumes.
-        agent=["objective.estimator=mutual_information", "objective.propagation=members"],
+        # The plan cache in 8 bits: a quarter of its size, so that a checkpoint kept in the repository is
+        # about 6 MB at 1,000 episodes (docs/measurements/cache_precision.txt measures what it changes).
+        agent=["objective.estimator=mutual_information", "objective.propagation=members", "planner.cache_dtype=uint8"],
         sac=SACConfig(learning_starts=1_000, buffer_size=300_000),
         sac_her=HERConfig(learning_starts=1_000, buffer_size=300_000),
     )
@@ -294,6 +301,8 @@ def validate(config: BenchConfig) -> None:
             f"sac_her.goal_selection_strategy must be one of {', '.join(GOAL_SELECTION_STRATEGIES)}, "
             f"got {her.goal_selection_strategy!r}"
         )
+    if config.non_intrinsic_actions not in ("sample", "mean"):
+        raise ValueError(f"non_intrinsic_actions must be 'sample' or 'mean', got {config.non_intrinsic_actions!r}")
     if her.n_sampled_goal < 1:
         raise ValueError(f"sac_her.n_sampled_goal must be >= 1, got {her.n_sampled_goal}")
     if her.goal not in ("table", "target"):
@@ -301,8 +310,11 @@ def validate(config: BenchConfig) -> None:
 
 
 def agent_config(config: BenchConfig, agent: str, seed: int, device: str = "cpu") -> AgentConfig:
-    """The ai_agent config of an MPC agent of the bench: identical but for the information term."""
+    """The ai_agent config of an MPC agent of the bench: identical but for the information term and, with
+    ``non_intrinsic_actions="sample"``, the non-intrinsic agent's Gaussian action sampling in training."""
     result = make_config(config.agent_preset, config.agent)
     result.objective.intrinsic = agent == "ai"
+    if agent == "non-intrinsic":
+        result.planner.action_selection = config.non_intrinsic_actions
     result.seed, result.device = seed, device
     return result

@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ai_agent.cli import positive_int
+from ai_agent.cli import has_display, positive_int
+from ai_agent.episodes import HELD_OUT_SEED
 
 __all__ = ["evaluate_run", "load_trainer", "main"]
 
@@ -33,16 +34,20 @@ def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
     import tilted_envs  # noqa: F401  (registers the tasks)
     from ai_agent.config import AgentConfig
     from ai_agent.loop import find_checkpoint
+    from baselines.agents.sac import SAC_FILE
     from baselines.config import SAC_AGENTS, HERConfig, SACConfig, sac_fields
+    from baselines.runner import FINAL_AGENT
 
     config_path = run_folder / "config.json"
     if not config_path.exists():
         raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
     config = json.loads(config_path.read_text())
+    task, agent = config["task"], config["agent"]
     checkpoint = find_checkpoint(run_folder)
+    if checkpoint is None and agent in SAC_AGENTS and (run_folder / FINAL_AGENT / SAC_FILE).exists():
+        checkpoint = run_folder / FINAL_AGENT  # a published SAC agent: no replay buffer, nothing to resume
     if checkpoint is None:
         raise ValueError(f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt)")
-    task, agent = config["task"], config["agent"]
     if agent in SAC_AGENTS:
         from baselines.agents.sac import SACTrainer
 
@@ -62,7 +67,7 @@ def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
 def evaluate_run(
     run_folder: Path,
     episodes: int = 10,
-    seed: int = 3_000_000,
+    seed: int = HELD_OUT_SEED,
     record: Path | None = None,
     human: bool = False,
     size: int = 480,
@@ -78,9 +83,9 @@ def evaluate_run(
     for k in range(episodes):
         result = trainer.evaluate(seed + k, render=record is not None and k == 0)
         if record is not None and result.frames:
-            from ai_agent.files import write_gif
+            from ai_agent.files import render_fps, write_gif
 
-            write_gif(result.frames, record, fps=4)
+            write_gif(result.frames, record, fps=render_fps(trainer.env))
         returns.append(result.ret)
         successes.append(result.success)
     trainer.close()
@@ -98,13 +103,13 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("run", type=Path, help="a bench run folder: <bench>/<task>/<agent>/seed<k>")
     parser.add_argument("--episodes", type=positive_int, default=10)
-    parser.add_argument("--seed", type=int, default=3_000_000, help="episode k resets with seed + k")
+    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED, help="episode k resets with seed + k")
     parser.add_argument("--record", type=Path, help="write the first episode as a GIF")
     parser.add_argument("--human", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
     parser.add_argument("--size", type=positive_int, default=480, help="GIF frame width and height in pixels")
     args = parser.parse_args(argv)
-    if args.human and not os.environ.get("DISPLAY"):
-        parser.error("--human needs a display (DISPLAY is not set); use --record out.gif instead")
+    if args.human and not has_display():
+        parser.error("--human needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); use --record out.gif")
     try:
         result = evaluate_run(args.run, args.episodes, args.seed, args.record, args.human, args.size)
     except (ValueError, FileNotFoundError) as e:

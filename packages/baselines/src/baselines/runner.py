@@ -27,11 +27,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ai_agent.files import atomic_write_text, write_gif
+from ai_agent.episodes import GIF_SEED_OFFSET
+from ai_agent.files import atomic_write_text, render_fps, write_gif
 from ai_agent.loop import METRIC_FIELDS as LOOP_FIELDS
 from ai_agent.loop import TIMING_FIELDS, read_metrics, run_loop
+from baselines.config import BenchConfig
 
-__all__ = ["METRIC_FIELDS", "TIMING_FIELDS", "Job", "read_metrics", "run_job"]
+__all__ = ["DEVICES", "FINAL_AGENT", "METRIC_FIELDS", "TIMING_FIELDS", "Job", "read_metrics", "run_job"]
+
+FINAL_AGENT = "final"
+"""A finished SAC run's trained policy alone (``SACTrainer.save_policy``, 0.3 MB): the published agent. The
+MPC agents' published agent is their last checkpoint, which is small."""
+
+DEVICES = ("cpu", "cuda")
+"""Where a job's networks run (``--device``): the MPC agents' ``AgentConfig.device`` and SAC's."""
 
 METRIC_FIELDS = [*LOOP_FIELDS, "coverage", "max_height", "model_error_1step_m", "model_error_horizon_m"]
 """The loop's schema, then the bench's columns: the visitation grid's coverage and highest ball, and the
@@ -47,6 +56,9 @@ class Job:
     config: dict[str, Any]
     """The bench config as a dict (BenchConfig.to_dict), so a job pickles to any process or Ray worker."""
     threads: int = 1
+    device: str = "cpu"
+    """Where the agent's networks run (one of ``DEVICES``); not a setting of the bench: a run may resume on
+    another device."""
     record_gif: bool = False
     cost: float = 1.0
     """Expected cost relative to other jobs (orders the queue, weights the progress bar)."""
@@ -57,19 +69,26 @@ class Job:
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Run (or resume, or skip if finished) one job; never raises: failures come back with their traceback."""
+    """Run (or resume, or skip if finished) one job.
+
+    A failure of the run (any ``Exception``) comes back as a ``failed`` result with its traceback, also
+    written to ``error.txt``; an interrupt (``KeyboardInterrupt``) or an exit (``SystemExit``) is not a
+    failure of the job and passes through, so that Ctrl-C and ``sys.exit`` stop the bench.
+    """
     folder = Path(job.folder)
     done = folder / "done.json"
     if done.exists():
-        return {"name": job.name, "status": "skipped", **json.loads(done.read_text())}
+        summary = json.loads(done.read_text())
+        episodes = BenchConfig.from_dict(job.config).episodes_for(job.task, job.agent)
+        if summary.get("episodes") == episodes:
+            return {"name": job.name, "status": "skipped", **summary}
+        done.unlink()  # the bench's budget was raised: the run goes on from its last checkpoint
     try:
         summary = _run(job, folder)
-    except BaseException as e:
-        if isinstance(e, KeyboardInterrupt):
-            raise
+    except Exception:
         text = traceback.format_exc()
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "error.txt").write_text(text)
+        atomic_write_text(folder / "error.txt", text)
         _write_json(folder / "progress.json", {"status": "failed"})
         return {"name": job.name, "status": "failed", "traceback": text}
     return {"name": job.name, "status": "finished", **summary}
@@ -95,17 +114,17 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
 
         max_steps = gym.spec(job.task).max_episode_steps or 1000
         sac_config = config.sac_her if job.agent == "sac-her" else config.sac
-        trainer: Any = SACTrainer(job.task, sac_config, job.seed, total_steps=episodes * max_steps)
+        trainer: Any = SACTrainer(job.task, sac_config, job.seed, total_steps=episodes * max_steps, device=job.device)
         own_config = dataclasses.asdict(sac_config)
     else:
         from baselines.agents.mpc import MPCTrainer
 
-        mpc_config = agent_config(config, job.agent, job.seed)
+        mpc_config = agent_config(config, job.agent, job.seed, job.device)
         trainer = MPCTrainer(job.task, mpc_config)
         own_config = mpc_config.to_dict()
     resolved = {"task": job.task, "agent": job.agent, "seed": job.seed, "episodes": episodes, "bench": job.config}
     resolved["agent_config"] = own_config
-    (folder / "config.json").write_text(json.dumps(resolved, indent=2, sort_keys=True))
+    atomic_write_text(folder / "config.json", json.dumps(resolved, indent=2, sort_keys=True))
     grid = VisitationGrid(trainer.env.unwrapped.layout.accessible_half_extents, config.grid)
     snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
     visits = VisitationRecorder(grid, folder / "visits", snapshots)
@@ -130,9 +149,15 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         progress=progress,
     )
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
+    if job.agent in SAC_AGENTS:
+        # The trained policy alone (the replay buffer and the critics only serve training): what is published.
+        # The checkpoint beside it, with everything, is what extending the run resumes from.
+        final = folder / FINAL_AGENT
+        final.mkdir(exist_ok=True)
+        trainer.save_policy(final)
     if job.record_gif:
-        result = trainer.evaluate(job.seed + 2_000_000, render=True)
-        write_gif(result.frames, folder / "eval.gif", fps=4)
+        result = trainer.evaluate(job.seed + GIF_SEED_OFFSET, render=True)
+        write_gif(result.frames, folder / "eval.gif", fps=render_fps(trainer.env))
         summary["gif_return"], summary["gif_success"] = result.ret, result.success
     trainer.close()
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})

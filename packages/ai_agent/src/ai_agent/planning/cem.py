@@ -17,7 +17,10 @@ from torch import Tensor
 
 from ai_agent.config import PlannerConfig
 
-__all__ = ["CrossEntropyPlanner", "PlanCache", "colored_noise"]
+__all__ = ["CACHE_DTYPES", "CrossEntropyPlanner", "PlanCache", "colored_noise"]
+
+CACHE_DTYPES = ("float32", "uint8")
+"""How the plan cache stores the plans' means and stds (``planner.cache_dtype``)."""
 
 Objective = Callable[[Tensor], Tensor]
 """Maps candidates ``[N, H, A]`` in [-1, 1] to values ``[N]`` (higher is better)."""
@@ -46,21 +49,47 @@ class PlanCache:
     The agent stores *raw* observations and sets ``normalize`` to its current normalizer, applied to the
     stored states and the query alike at every query: the normalizer's statistics change after every
     episode, so states normalized when they were stored would be compared in units that no longer hold.
+
+    ``dtype="uint8"`` keeps each plan's mean and std in 8 bits (steps of 2/255 over [-1, 1] and 1/255 over
+    [0, 1]) instead of 32: a quarter of the memory and of a checkpoint's size (the cache is most of an agent's
+    checkpoint after a few hundred episodes), at the price of proposals drawn around the rounded plans. The
+    rounded values are what the planner uses, in memory as on disk, so a resumed run is exact either way.
     """
 
-    def __init__(self, capacity: int, state_size: int, horizon: int, action_size: int, device: torch.device) -> None:
-        self.capacity = capacity
+    def __init__(
+        self,
+        capacity: int,
+        state_size: int,
+        horizon: int,
+        action_size: int,
+        device: torch.device,
+        dtype: str = "float32",
+    ) -> None:
+        if dtype not in CACHE_DTYPES:
+            raise ValueError(f"planner.cache_dtype must be one of {', '.join(CACHE_DTYPES)}, got {dtype!r}")
+        self.capacity, self.dtype = capacity, dtype
         self.normalize: Callable[[Tensor], Tensor] | None = None
         """Maps stored states and the query to the units distances are measured in (None: as stored)."""
+        storage = torch.float32 if dtype == "float32" else torch.uint8
         self.states = torch.zeros(capacity, state_size, device=device)
-        self.means = torch.zeros(capacity, horizon, action_size, device=device)
-        self.stds = torch.zeros(capacity, horizon, action_size, device=device)
+        self.means = torch.zeros(capacity, horizon, action_size, device=device, dtype=storage)
+        self.stds = torch.zeros(capacity, horizon, action_size, device=device, dtype=storage)
         self.size = 0
         self._next = 0
 
+    def _encode(self, mean: Tensor, std: Tensor) -> tuple[Tensor, Tensor]:
+        if self.dtype == "float32":
+            return mean, std
+        q_mean = ((mean.clamp(-1.0, 1.0) + 1.0) * 127.5).round().to(torch.uint8)
+        return q_mean, (std.clamp(0.0, 1.0) * 255.0).round().to(torch.uint8)
+
+    def _decode(self, mean: Tensor, std: Tensor) -> tuple[Tensor, Tensor]:
+        return PlanCache._decoded(self.dtype, mean, std)
+
     def add(self, state: Tensor, mean: Tensor, std: Tensor) -> None:
         k = self._next
-        self.states[k], self.means[k], self.stds[k] = state, mean, std
+        self.states[k] = state
+        self.means[k], self.stds[k] = self._encode(mean, std)
         self._next = (k + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
@@ -70,7 +99,7 @@ class PlanCache:
             stored, query = self.normalize(stored), self.normalize(query)
         distances = torch.cdist(query, stored).view(-1)
         index = torch.topk(distances, min(k, self.size), largest=False).indices
-        return self.means[index], self.stds[index]
+        return self._decode(self.means[index], self.stds[index])
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -78,14 +107,23 @@ class PlanCache:
             "means": self.means[: self.size].clone(),
             "stds": self.stds[: self.size].clone(),
             "next": self._next,
-            "raw_states": True,
+            "dtype": self.dtype,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        states = state["states"]
+        """Restore ``state_dict``'s cache; one of the other dtype is converted (to 8 bits: rounded)."""
+        states, means, stds = state["states"], state["means"], state["stds"]
+        if state["dtype"] != self.dtype:
+            means, stds = self._encode(*PlanCache._decoded(state["dtype"], means, stds))
         n = states.shape[0]
-        self.states[:n], self.means[:n], self.stds[:n] = states, state["means"], state["stds"]
+        self.states[:n], self.means[:n], self.stds[:n] = states, means, stds
         self.size, self._next = n, int(state["next"])
+
+    @staticmethod
+    def _decoded(dtype: str, mean: Tensor, std: Tensor) -> tuple[Tensor, Tensor]:
+        if dtype == "float32":
+            return mean, std
+        return mean.float() / 127.5 - 1.0, std.float() / 255.0
 
 
 class CrossEntropyPlanner:
@@ -106,13 +144,29 @@ class CrossEntropyPlanner:
             )
         if c.population_decay < 1.0:
             raise ValueError(f"planner.population_decay must be >= 1, got {c.population_decay}")
+        if c.action_selection not in ("mean", "sample") or c.min_action_std < 0.0:
+            raise ValueError(
+                "planner.action_selection must be 'mean' or 'sample' and planner.min_action_std >= 0; "
+                f"got {c.action_selection!r} and {c.min_action_std}"
+            )
+        if c.replay_episodes < 0 or c.replay_samples < 1 or c.replay_std < 0.0:
+            raise ValueError(
+                "planner.replay_episodes must be >= 0, replay_samples >= 1 and replay_std >= 0; got "
+                f"{c.replay_episodes}, {c.replay_samples} and {c.replay_std}"
+            )
         if not 0.0 <= c.momentum < 1.0 or not 0.0 <= c.keep_elites <= 1.0:
             raise ValueError(
                 f"planner.momentum must be in [0, 1) and keep_elites in [0, 1], got {c.momentum}, {c.keep_elites}"
             )
         self.config, self.action_size, self.device = c, action_size, device
-        self.cache = PlanCache(c.cache_size, state_size, c.horizon, action_size, device) if c.proposals > 0 else None
+        self.cache = (
+            PlanCache(c.cache_size, state_size, c.horizon, action_size, device, c.cache_dtype)
+            if c.proposals > 0
+            else None
+        )
         self._previous: Tensor | None = None
+        self.last_std: Tensor | None = None
+        """The std ``[H, A]`` of the final sampling distribution of the last ``plan`` (its mean is the plan)."""
 
     def reset(self) -> None:
         """Forget the previous plan (call at episode start)."""
@@ -125,11 +179,13 @@ class CrossEntropyPlanner:
         generator: torch.Generator | None = None,
         remember: bool = True,
         cache_key: Tensor | None = None,
+        extra: Tensor | None = None,
     ) -> tuple[Tensor, dict[str, float]]:
         """Optimize an action sequence ``[H, A]`` for ``objective`` from ``state``.
 
         ``cache_key`` is what the plan cache stores and looks up for this step (default: ``state``; the agent
         passes the raw observation, see :class:`PlanCache`); ``remember=False`` leaves the cache unchanged.
+        ``extra``: more iteration-0 candidates ``[M, H, A]`` in [-1, 1] (the agent's evaluation replays).
         """
         key = state if cache_key is None else cache_key
         c, shape = self.config, (self.config.horizon, self.action_size)
@@ -145,6 +201,8 @@ class CrossEntropyPlanner:
             samples = [mean + std * noise]
             if it == 0 and self.cache is not None and self.cache.size > 0:
                 samples.append(self._proposals(key, generator))
+            if it == 0 and extra is not None:
+                samples.append(extra)
             if kept is not None:
                 samples.append(kept)
             candidates = torch.cat(samples).clamp(-1.0, 1.0)
@@ -159,7 +217,7 @@ class CrossEntropyPlanner:
             if c.keep_elites > 0:
                 kept = elites[: max(1, round(c.keep_elites * c.elites))]
         plan = mean.clamp(-1.0, 1.0)
-        self._previous = plan
+        self._previous, self.last_std = plan, std
         if remember and self.cache is not None:
             self.cache.add(key, plan, std)
         finite = values[torch.isfinite(values)]

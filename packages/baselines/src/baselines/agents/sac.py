@@ -29,22 +29,84 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from ai_agent.episodes import EpisodeResult, StepCallback, rollout
+from ai_agent.files import atomic_write
+from baselines.agents.seeding import SeededResets
 from baselines.config import HERConfig, SACConfig
 
-__all__ = ["SACTrainer", "SeededResets"]
+__all__ = ["SAC_FILE", "SAC_FORMAT", "SACTrainer", "SeededResets"]
+
+SAC_FILE = "sac.pt"
+"""The SAC learner's file in a checkpoint folder."""
+SAC_FORMAT = 1
+"""The version of ``SACTrainer.save``'s file."""
+_COUNTERS = (
+    "num_timesteps",
+    "_total_timesteps",
+    "_num_timesteps_at_start",
+    "_episode_num",
+    "_current_progress_remaining",
+    "_n_updates",
+)
+"""The plain-valued attributes of an SB3 off-policy model that its next ``learn`` steps depend on."""
 
 
-class SeededResets(gym.Wrapper):
-    """Reset number ``k`` uses ``seed + k`` whatever seed the caller passes (SB3 passes none after the first)."""
+def _buffer_state(buffer: Any) -> dict[str, Any]:
+    """The filled part of an SB3 replay buffer (plain, dict or HER): its arrays as tensors, and its position."""
+    filled = buffer.buffer_size if buffer.full else buffer.pos
+    arrays: dict[str, Any] = {}
+    for name, value in vars(buffer).items():
+        if isinstance(value, np.ndarray) and value.dtype == object:
+            # HER's per-transition info dicts: kept only with copy_info_dict, which the bench does not use.
+            if any(bool(d) for d in value.ravel()[: filled * buffer.n_envs]):
+                raise ValueError(f"the replay buffer's {name} holds info dicts, which this format does not store")
+        elif isinstance(value, np.ndarray) and value.shape[:1] == (buffer.buffer_size,):
+            arrays[name] = torch.from_numpy(value[:filled].copy())
+        elif isinstance(value, np.ndarray):
+            arrays[name] = torch.from_numpy(value.copy())  # e.g. HER's running episode starts, one per env
+        elif isinstance(value, dict) and value and all(isinstance(v, np.ndarray) for v in value.values()):
+            arrays[name] = {k: torch.from_numpy(v[:filled].copy()) for k, v in value.items()}
+    return {"pos": int(buffer.pos), "full": bool(buffer.full), "arrays": arrays}
 
-    def __init__(self, env: gym.Env, seed: int) -> None:
-        super().__init__(env)
-        self.base_seed, self.resets = seed, 0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        seed = self.base_seed + self.resets
-        self.resets += 1
-        return self.env.reset(seed=seed, options=options)
+def _load_buffer_state(buffer: Any, state: dict[str, Any]) -> None:
+    """Restore ``_buffer_state``'s buffer, also into a larger buffer (a run whose budget was raised: the
+    buffer is sized to the run's length). A buffer that was exactly filled, never overwritten, then goes on
+    filling where a buffer of the larger size from the start would."""
+    filled = len(state["arrays"]["actions"])
+    pos, full = state["pos"], state["full"]
+    if filled > buffer.buffer_size:
+        raise ValueError(f"a replay buffer of {filled} transitions does not fit one of {buffer.buffer_size}")
+    if full and filled < buffer.buffer_size:
+        if pos != 0:
+            raise ValueError("a replay buffer that wrapped around cannot be moved into a larger one")
+        pos, full = filled, False
+    for name, value in state["arrays"].items():
+        target = getattr(buffer, name)
+        if isinstance(value, dict):
+            for key, part in value.items():
+                target[key][: len(part)] = part.numpy()
+        elif target.shape[:1] == (buffer.buffer_size,):
+            target[: len(value)] = value.numpy()
+        else:
+            target[...] = value.numpy()
+    buffer.pos, buffer.full = pos, full
+
+
+def _numpy_legacy_state(state: tuple[Any, ...]) -> dict[str, Any]:
+    """``np.random.get_state()`` (a tuple holding a uint32 array) as tensors and plain values."""
+    name, keys, pos, has_gauss, cached = state
+    return {
+        "name": name,
+        "keys": torch.from_numpy(keys.astype(np.int64)),
+        "pos": int(pos),
+        "has_gauss": int(has_gauss),
+        "cached_gaussian": float(cached),
+    }
+
+
+def _numpy_legacy_tuple(state: dict[str, Any]) -> tuple[Any, ...]:
+    keys = state["keys"].numpy().astype(np.uint32)
+    return (state["name"], keys, state["pos"], state["has_gauss"], state["cached_gaussian"])
 
 
 class _EpisodeRecorder(BaseCallback):
@@ -88,7 +150,15 @@ class SACTrainer:
     """SAC's warm-up is ``learning_starts`` steps of random actions; its deterministic policy is evaluated
     from the start (as SB3's ``EvalCallback`` does)."""
 
-    def __init__(self, task: str, config: SACConfig, seed: int, total_steps: int, render_size: int = 320) -> None:
+    def __init__(
+        self,
+        task: str,
+        config: SACConfig,
+        seed: int,
+        total_steps: int,
+        render_size: int = 320,
+        device: str = "cpu",
+    ) -> None:
         self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
         self.her = isinstance(config, HERConfig)
         if isinstance(config, HERConfig):
@@ -125,7 +195,7 @@ class SACTrainer:
             ent_coef=config.ent_coef if config.ent_coef.startswith("auto") else float(config.ent_coef),
             policy_kwargs={"net_arch": list(config.net_arch)},
             seed=seed,
-            device="cpu",
+            device=device,
             verbose=0,
             **extra,
         )
@@ -165,36 +235,74 @@ class SACTrainer:
         reached = any(_in_target(info) for info in infos)
         return EpisodeResult(total, reached, steps, infos=infos, frames=frames)
 
-    def save(self, folder: Path) -> None:
-        self.model.save(folder / "sac.zip")
-        self.model.save_replay_buffer(folder / "replay_buffer.pkl")
-        torch.save(
-            {
-                "resets": self._wrapper.resets,
-                "torch_rng": torch.get_rng_state(),
-                "numpy_rng": np.random.get_state(),
-                "python_rng": random.getstate(),
-                "action_space_rng": self.model.action_space.np_random.bit_generator.state,
-            },
-            folder / "sac_state.pt",
-        )
+    def save(self, folder: Path, replay_buffer: bool = True) -> None:
+        """``sac.pt``: the networks, optimizers, counters, replay buffer and every random generator SB3 draws
+        from, as tensors and plain values (read back with ``weights_only=True``; SB3's own zip format
+        unpickles arbitrary objects). ``replay_buffer=False`` leaves the buffer out."""
+        model = self.model
+        state: dict[str, Any] = {
+            "format": SAC_FORMAT,
+            "policy": model.policy.state_dict(),
+            "actor_optimizer": model.actor.optimizer.state_dict(),
+            "critic_optimizer": model.critic.optimizer.state_dict(),
+            "log_ent_coef": model.log_ent_coef.detach().clone() if model.log_ent_coef is not None else None,
+            "ent_coef_optimizer": model.ent_coef_optimizer.state_dict() if model.ent_coef_optimizer else None,
+            "counters": {k: getattr(model, k) for k in _COUNTERS},
+            "replay_buffer": _buffer_state(model.replay_buffer) if replay_buffer else None,
+            "resets": self._wrapper.resets,
+            "torch_rng": torch.get_rng_state(),
+            "numpy_rng": _numpy_legacy_state(tuple(np.random.get_state(legacy=True))),
+            "python_rng": random.getstate(),
+            "action_space_rng": model.action_space.np_random.bit_generator.state,
+        }
+        atomic_write(folder / SAC_FILE, lambda tmp: torch.save(state, tmp))
+
+    def save_policy(self, folder: Path) -> None:
+        """``sac.pt`` with the actor alone (0.3 MB instead of 10-15 MB with the buffer): a published agent,
+        enough to act and evaluate (``load(folder, replay_buffer=False)``), not to train on."""
+        state = {"format": SAC_FORMAT, "actor": self.model.actor.state_dict(), "policy_only": True}
+        atomic_write(folder / SAC_FILE, lambda tmp: torch.save(state, tmp))
 
     def load(self, folder: Path, replay_buffer: bool = True) -> None:
-        """Continue from ``save``'s files; ``replay_buffer=False`` skips the buffer (enough to evaluate)."""
-        state = torch.load(folder / "sac_state.pt", weights_only=False)
-        self.model = SAC.load(folder / "sac.zip", env=self.vec_env, device="cpu")
+        """Continue from ``save``'s file; ``replay_buffer=False`` skips the buffer (enough to evaluate) and
+        also reads ``save_policy``'s file."""
+        from ai_agent.files import load_checkpoint
+
+        state = load_checkpoint(folder / SAC_FILE, "a SAC", map_location=str(self.model.device))
+        if state.get("format") != SAC_FORMAT:
+            raise ValueError(
+                f"{folder / SAC_FILE} is not a SAC checkpoint of format {SAC_FORMAT} (found {state.get('format')})"
+            )
+        model = self.model  # built by __init__ with the run's settings: only its state is loaded
+        if state.get("policy_only", False):
+            if replay_buffer:
+                raise ValueError(f"{folder / SAC_FILE} holds the policy alone (a published agent): it cannot resume")
+            model.actor.load_state_dict(state["actor"])
+            return
+        model.policy.load_state_dict(state["policy"])
+        model.actor.optimizer.load_state_dict(state["actor_optimizer"])
+        model.critic.optimizer.load_state_dict(state["critic_optimizer"])
+        if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
+            with torch.no_grad():
+                model.log_ent_coef.copy_(state["log_ent_coef"])  # in place: the optimizer holds this tensor
+            model.ent_coef_optimizer.load_state_dict(state["ent_coef_optimizer"])
+        for key, value in state["counters"].items():
+            setattr(model, key, value)
         if replay_buffer:
-            self.model.load_replay_buffer(folder / "replay_buffer.pkl")
-        self.model.set_logger(configure(None, []))
+            if state["replay_buffer"] is None:
+                raise ValueError(f"{folder / SAC_FILE} holds no replay buffer (a published agent): it cannot resume")
+            _load_buffer_state(model.replay_buffer, state["replay_buffer"])
         # Recreate the observation the interrupted run had after its last auto-reset (same seed).
         self._wrapper.resets = state["resets"] - 1
-        self.model._last_obs = self.vec_env.reset()  # type: ignore[assignment]  # SB3 annotates it narrower than VecEnv.reset's return
-        self.model._last_episode_starts = np.ones((1,), dtype=bool)
-        # SAC.load reseeds everything; put back the generators' states at checkpoint time.
+        # SAC(seed=...) queued its seed for the next reset; this reset continues the checkpoint's sequence.
+        self.vec_env._reset_seeds()
+        model._last_obs = self.vec_env.reset()  # type: ignore[assignment]  # SB3 annotates it narrower than VecEnv.reset's return
+        model._last_episode_starts = np.ones((1,), dtype=bool)
+        # Put back the generators' states at checkpoint time (building the model seeded them afresh).
         torch.set_rng_state(state["torch_rng"])
-        np.random.set_state(state["numpy_rng"])
+        np.random.set_state(_numpy_legacy_tuple(state["numpy_rng"]))
         random.setstate(state["python_rng"])
-        self.model.action_space.np_random.bit_generator.state = state["action_space_rng"]
+        model.action_space.np_random.bit_generator.state = state["action_space_rng"]
 
     def close(self) -> None:
         self.vec_env.close()

@@ -12,19 +12,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ai_agent.files import atomic_write_text
+from ai_agent.files import atomic_write_text, hold_folder
 from baselines.bench.executor import available_cores, execute
 from baselines.bench.report import write_report
 from baselines.config import BenchConfig, validate
-from baselines.runner import Job
+from baselines.runner import DEVICES, Job
 
-__all__ = ["BenchResult", "available_cores", "make_jobs", "prepare_out", "run_bench"]
+__all__ = ["BenchResult", "available_cores", "create_out", "make_jobs", "prepare_out", "run_bench"]
 
 # Rough wall time of an episode relative to SAC's (measured on the default preset, 1 thread per job).
 _COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0, "sac-her": 1.3}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
 _ANY = object()
+# The episode budgets: a bench may be re-run with larger ones (its runs go on from their last episode, as
+# SB3's ``learn(reset_num_timesteps=False)`` does), never with smaller ones.
+_BUDGETS = ("episodes", "maze_episodes", "sac_episode_factor")
 # Settings added to the bench after benches were recorded without them, with what those benches did:
 # ``eval_episodes`` (they evaluated one episode), ``sac_her`` (no run of theirs used it: any value).
 _ADDED_LATER: dict[str, Any] = {"eval_episodes": 1, "sac_her": _ANY}
@@ -40,19 +43,26 @@ class BenchResult:
         return [name for name, r in self.results.items() if r["status"] == "failed"]
 
 
-def prepare_out(out: Path, config: BenchConfig) -> None:
-    """Create ``out`` and record the config; refuse a folder that holds a bench with other settings.
-
-    A setting the recorded bench does not have (added to the bench after the folder was made) counts as
-    what that bench did without it (``_ADDED_LATER``: one evaluation episode; any ``sac_her`` section, which
-    none of its runs used); once accepted it is added to the record and compared from then on.
-    """
+def create_out(out: Path) -> None:
+    """Create the bench folder ``out`` if it is missing; a ValueError names it when it cannot be written."""
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ValueError(f"cannot create the output folder {str(out)!r}: {e.strerror}") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise ValueError(f"the output folder {str(out)!r} is not writable")
+
+
+def prepare_out(out: Path, config: BenchConfig) -> None:
+    """Create ``out`` and record the config; refuse a folder that holds a bench with other settings.
+
+    Raising an episode budget (``episodes``, ``maze_episodes``, ``sac_episode_factor``) is allowed: the
+    record takes the new value and the runs go on from where they stopped. A setting the recorded bench does
+    not have (added to the bench after the folder was made) counts as
+    what that bench did without it (``_ADDED_LATER``: one evaluation episode; any ``sac_her`` section, which
+    none of its runs used); once accepted it is added to the record and compared from then on.
+    """
+    create_out(out)
     recorded = out / "bench.json"
     # Through JSON, so tuples compare equal to the lists they were written as.
     mine = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in _SELECTION}
@@ -60,6 +70,15 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
         record = json.loads(recorded.read_text())
         theirs = {k: v for k, v in {**_ADDED_LATER, **record}.items() if k not in _SELECTION}
         differ = sorted(k for k in theirs if theirs[k] is not _ANY and mine.get(k) != theirs[k])
+        shorter = [k for k in differ if k in _BUDGETS and isinstance(mine.get(k), int) and mine[k] < theirs[k]]
+        if shorter:
+            shown = ", ".join(f"{k}: {theirs[k]} there, {mine[k]} now" for k in shorter)
+            raise ValueError(
+                f"{str(out)!r} holds a bench that trained longer ({shown}): a run can be extended, not shortened; "
+                "choose another --out for a shorter bench"
+            )
+        raised = {k: mine[k] for k in differ if k in _BUDGETS}
+        differ = [k for k in differ if k not in _BUDGETS]
         if differ:
             shown = ", ".join(
                 f"{k}: {theirs[k]!r} there, {mine.get(k)!r} now" if not isinstance(theirs[k], dict) else f"{k} differs"
@@ -70,13 +89,14 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
                 "resume it with the same preset and --set values, or choose another --out"
             )
         added = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in record}
-        if added:
-            atomic_write_text(recorded, json.dumps({**record, **added}, indent=2, sort_keys=True))
+        if added or raised:
+            atomic_write_text(recorded, json.dumps({**record, **added, **raised}, indent=2, sort_keys=True))
     else:
         atomic_write_text(recorded, json.dumps(config.to_dict(), indent=2, sort_keys=True))
 
 
-def make_jobs(config: BenchConfig, out: Path, threads: int) -> list[Job]:
+def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu") -> list[Job]:
+    """Every (task, agent, seed) of ``config`` as a job in ``out``, the most expensive first."""
     jobs = [
         Job(
             task=task,
@@ -85,6 +105,7 @@ def make_jobs(config: BenchConfig, out: Path, threads: int) -> list[Job]:
             folder=str(out / task / agent / f"seed{seed}"),
             config=config.to_dict(),
             threads=threads,
+            device=device,
             record_gif=config.gif and seed == 0,
             cost=_COST[agent] * config.episodes_for(task, agent),
         )
@@ -105,8 +126,13 @@ def run_bench(
     progress: bool = True,
     title: str = "",
     command: str = "",
+    device: str = "cpu",
 ) -> BenchResult:
-    """Run (or resume) every job of ``config`` into ``out`` and write ``out/report.md``."""
+    """Run (or resume) every job of ``config`` into ``out`` and write ``out/report.md``.
+
+    ``out`` is held for the whole bench (``ai_agent.files.hold_folder``): a second bench on it gets
+    ``FolderInUseError`` naming this one. ``device`` is where the agents' networks run (``cpu``, ``cuda``).
+    """
     validate(config)
     jobs_total = len(config.tasks) * len(config.agents) * config.seeds
     cores = available_cores()
@@ -114,14 +140,17 @@ def run_bench(
         raise ValueError(f"workers must be >= 1, got {workers}")
     if threads is not None and threads < 1:
         raise ValueError(f"threads must be >= 1, got {threads}")
+    if device not in DEVICES:
+        raise ValueError(f"device must be one of {', '.join(DEVICES)}, got {device!r}")
     workers = workers or max(1, min(cores, jobs_total))
     # Divide the cores among the jobs that run at once, so torch does not oversubscribe them.
     threads = threads or max(1, cores // workers)
-    prepare_out(out, config)
-    if command:
-        (out / "command.txt").write_text(command + "\n")
-    jobs = make_jobs(config, out, threads)
-    results = execute(jobs, workers, ray, progress)
-    failures = {name: r["traceback"] for name, r in results.items() if r["status"] == "failed"}
-    report = write_report(out, title=title, command=command, failures=failures)
+    with hold_folder(out):
+        prepare_out(out, config)
+        if command:
+            atomic_write_text(out / "command.txt", command + "\n")
+        jobs = make_jobs(config, out, threads, device)
+        results = execute(jobs, workers, ray, progress)
+        failures = {name: r["traceback"] for name, r in results.items() if r["status"] == "failed"}
+        report = write_report(out, title=title, command=command, failures=failures)
     return BenchResult(report, results)

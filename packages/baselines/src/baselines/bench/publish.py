@@ -12,16 +12,38 @@ they are large, and the figures show the counts.
 from __future__ import annotations
 
 import re
+import shlex
 import shutil
 from pathlib import Path
 
 from ai_agent.files import atomic_write_text
 
-__all__ = ["RUN_FILES", "publish"]
+__all__ = ["RUN_FILES", "publish", "relative_command"]
 
 BENCH_FILES = ("report.md", "bench.json", "command.txt")
-RUN_FILES = ("metrics.csv", "config.json", "done.json", "eval.gif")
+RUN_FILES = ("metrics.csv", "config.json", "done.json", "final_eval.json", "eval.gif")
 _LINK = re.compile(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)")
+
+
+def relative_command(command: str, root: Path | None = None) -> str:
+    """``command`` with every absolute path under ``root`` (default: the working directory, the repository's
+    root for ``make bench``) written relative to it, so a recorded command reads the same on every machine.
+
+    Both ``--out /abs/runs/x`` and ``--out=/abs/runs/x`` are rewritten; paths elsewhere are left as they are.
+    """
+    base = (root or Path.cwd()).resolve()
+
+    def relative(word: str) -> str:
+        flag, eq, value = word.partition("=") if word.startswith("--") else ("", "", word)
+        if not value.startswith("/"):
+            return word
+        try:
+            shown = str(Path(value).resolve().relative_to(base))
+        except ValueError:
+            return word
+        return f"{flag}{eq}{shown}" if eq else shown
+
+    return shlex.join(relative(word) for word in shlex.split(command))
 
 
 def publish(bench: Path, dest: Path) -> Path:
@@ -35,6 +57,8 @@ def publish(bench: Path, dest: Path) -> Path:
     for name in BENCH_FILES:
         if (bench / name).exists():
             shutil.copy2(bench / name, dest / name)
+    if (dest / "command.txt").exists():  # commands recorded before they were made relative
+        atomic_write_text(dest / "command.txt", relative_command((dest / "command.txt").read_text().strip()) + "\n")
     if (bench / "figures").is_dir():
         shutil.copytree(bench / "figures", dest / "figures", dirs_exist_ok=True)
     for metrics in sorted(bench.glob("*/*/seed*/metrics.csv")):

@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from ai_agent.files import atomic_write_text
+from ai_agent.loop import read_final_evaluation
 from baselines.bench.executor import available_cores
+from baselines.bench.publish import relative_command
 from baselines.config import AGENTS, TASKS
 from baselines.runner import TIMING_FIELDS, read_metrics
 
@@ -53,7 +55,18 @@ class RunSummary:
         return float(np.mean([r["success"] for r in self.rows[-n:]]))
 
     @property
+    def final_evaluation(self) -> dict[str, Any] | None:
+        """The evaluation after the last training episode (``final_eval.json``), if it is of these rows'."""
+        final = read_final_evaluation(self.folder)
+        return final if final is not None and final["episodes"] == len(self.rows) else None
+
+    @property
     def final_eval_return(self) -> float:
+        """The final model's evaluation return; a run without one (cut short, or written before the final
+        evaluation existed) gives its last in-training evaluation."""
+        final = self.final_evaluation
+        if final is not None:
+            return float(final["eval_return"])
         evals = [r["eval_return"] for r in self.rows if not math.isnan(r["eval_return"])]
         return evals[-1] if evals else math.nan
 
@@ -390,14 +403,58 @@ def _settings(bench: Path, runs: dict[tuple[str, str], list[RunSummary]]) -> lis
     return lines
 
 
+Runs = dict[tuple[str, str], list[RunSummary]]
+"""The bench's runs by (task, agent), as ``collect`` finds them."""
+
+
 def write_report(bench: Path, title: str = "", command: str = "", failures: dict[str, str] | None = None) -> Path:
-    """Write ``bench/report.md`` and ``bench/figures/*.png``; returns the report's path."""
+    """Write ``bench/report.md`` and ``bench/figures/*.png``; returns the report's path.
+
+    The report's sections, in order: the header (machine, commit, command) and how to read the tables,
+    one table per task, the curves, what the MPC agents see, where the ball went, the GIFs, the settings
+    and the failed runs; each is one function below.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     runs = collect(bench)
     figures = bench / "figures"
     figures.mkdir(exist_ok=True)
+    lines = _header(bench, title, command)
+    lines += _identical_note(runs)
+    if not runs:
+        lines.append("No run has written any metrics yet.")
+    lines += _task_tables(bench, runs)
+    if runs:
+        lines += _curve_section(runs, figures)
+        lines += _diagnostics_section(runs, figures)
+        lines += _visits_section(runs, figures)
+        lines += _gif_section(bench, runs)
+        lines += _settings(bench, runs)
+    lines += _failures_section(failures or {})
+    path = bench / "report.md"
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+_READING = (
+    "Mean ± std over seeds. *Success*: the ball was in the target zone at some step of a training episode. "
+    "*Final eval return*: the mean return of the evaluation episodes after the last training episode "
+    "(information term off / deterministic SAC policy; a run cut short: its last evaluation). "
+    "*Coverage*: fraction of the 50 × 50 grid over the table's accessible area the ball ever visited in "
+    "training. *Max ball height*: the highest ball y (table frame; the target zone spans 0.135–0.185 m). "
+    "*env steps/s*: training env steps over the run's wall time (planning, fitting and evaluations included). "
+    "From 3 seeds on, [brackets] give the 95 % Student-t interval of the mean over seeds (rliable's "
+    "bootstrap intervals and IQM, Agarwal et al. 2021, aggregate over many runs and tasks; with 2-3 seeds "
+    "per task a bootstrap over seeds only resamples those few values, so the plain t interval is stated). "
+    "*model_loss* in the metrics is of order 10^6-10^7 because the members' predictive std is fixed at "
+    "σ = 0.001 (normalized units): an error of 0.01 costs 50 nats per dimension."
+)
+"""How to read the tables: the paragraph under the report's header."""
+
+
+def _header(bench: Path, title: str, command: str) -> list[str]:
+    """The title, where and from what code the report was written, the bench's command, how to read it."""
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [f"# Bench report{': ' + title if title else ''}", ""]
     lines.append(f"Written {now} on {platform.node()} ({platform.processor() or platform.machine()}, ")
@@ -407,89 +464,108 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
     if not command and recorded.exists():
         command = recorded.read_text().strip()
     if command:
-        lines += ["", f"Command: `{command}`"]
-    lines += [
-        "",
-        "Mean ± std over seeds. *Success*: the ball was in the target zone at some step of a training episode. "
-        "*Final eval return*: the last evaluation episode (information term off / deterministic SAC policy). "
-        "*Coverage*: fraction of the 50 × 50 grid over the table's accessible area the ball ever visited in "
-        "training. *Max ball height*: the highest ball y (table frame; the target zone spans 0.135–0.185 m). "
-        "*env steps/s*: training env steps over the run's wall time (planning, fitting and evaluations included). "
-        "From 3 seeds on, [brackets] give the 95 % Student-t interval of the mean over seeds (rliable's "
-        "bootstrap intervals and IQM, Agarwal et al. 2021, aggregate over many runs and tasks; with 2-3 seeds "
-        "per task a bootstrap over seeds only resamples those few values, so the plain t interval is stated). "
-        "*model_loss* in the metrics is of order 10^6-10^7 because the members' predictive std is fixed at "
-        "σ = 0.001 (normalized units): an error of 0.01 costs 50 nats per dimension.",
-        "",
-    ]
+        lines += ["", f"Command: `{relative_command(command)}`"]
+    return [*lines, "", _READING, ""]
+
+
+def _identical_note(runs: Runs) -> list[str]:
+    """A note for each agent whose runs came out identical on both tasks (so that no one takes it for a bug)."""
+    lines: list[str] = []
     for agent in identical_across_tasks(runs):
         lines += [
             f"*{LABELS[agent]}: its runs are identical on both tasks* (same seeds, and the same physics until "
             "the ball reaches a hole, which it never did): not a bug of the report.",
             "",
         ]
-    if not runs:
-        lines.append("No run has written any metrics yet.")
+    return lines
+
+
+def _task_tables(bench: Path, runs: Runs) -> list[str]:
+    """One section per task that has runs: the table over seeds, then the one per seed."""
+    lines: list[str] = []
     for task in TASKS:
         if any(k[0] == task for k in runs):
             lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs, bench)]
-    if runs:
-        _curves(runs, "eval_return", "evaluation return", figures / "eval_return.png")
-        _curves(runs, "coverage", "coverage of the table (%)", figures / "coverage.png", scale=100.0)
-        _curves(runs, "coverage", "coverage (%)", figures / "coverage_steps.png", scale=100.0, against_steps=True)
-        _curves(runs, "max_height", "highest ball y so far (m)", figures / "max_height.png")
-        _curves(runs, "max_height", "highest ball y (m)", figures / "max_height_steps.png", against_steps=True)
-        _curves(runs, "return", "training return", figures / "train_return.png")
-        lines += ["## Curves", "", "![evaluation return](figures/eval_return.png)", ""]
-        lines += ["![coverage](figures/coverage.png)", "", "![coverage over env steps](figures/coverage_steps.png)", ""]
-        lines += ["![highest ball](figures/max_height.png)", ""]
-        lines += ["![highest ball over env steps](figures/max_height_steps.png)", ""]
-        lines += ["![training return](figures/train_return.png)", ""]
-        diagnostics = [
-            ("information_gain_first", "information gain of the first plan (nats)", True),
-            ("saturated_fraction", "entries at the clamp (fraction)", False),
-            ("value_spread", "std of the last CEM iteration's values", True),
-            ("model_error_horizon_m", "open-loop ball error over the horizon (m)", False),
-            ("model_error_1step_m", "one-step ball error (m)", False),
-        ]
-        drawn = [
-            (key, label)
-            for key, label, symlog in diagnostics
-            if _curves(runs, key, label, figures / f"{key}.png", symlog=symlog)
-        ]
-        if drawn:
-            lines += [
-                "## What the MPC agents see",
-                "",
-                "Per training episode: the information gain of the executed plan at the episode's first step (where "
-                "the within-episode posterior is still uniform), the fraction of the information term's per-step, "
-                "per-dimension entries at the clamp, the spread of the last CEM iteration's candidate values, and "
-                "the model's error in the ball position on the episode before it was trained on (one step, and open "
-                "loop over the planning horizon).",
-                "",
-            ]
-            lines += [line for key, label in drawn for line in (f"![{label}](figures/{key}.png)", "")]
-        lines += ["## Where the ball went", ""]
-        for task in TASKS:
-            if _visits(task, runs, figures / f"visits_{task}.png"):
-                lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
-        gifs = [
-            (task, agent, group[0].folder / "eval.gif")
-            for (task, agent), group in runs.items()
-            if (group[0].folder / "eval.gif").exists()
-        ]
-        if gifs:
-            lines += ["## One evaluation episode per agent at the end of training (seed 0)", ""]
-            lines += ["| task | agent | episode |", "|---|---|---|"]
-            for task, agent, gif in gifs:
-                lines.append(f"| {task} | {LABELS[agent]} | ![{agent}]({gif.relative_to(bench)}) |")
-            lines.append("")
-    if runs:
-        lines += _settings(bench, runs)
+    return lines
+
+
+def _curve_section(runs: Runs, figures: Path) -> list[str]:
+    """The learning curves (evaluation return, coverage, highest ball, training return), drawn and linked."""
+    _curves(runs, "eval_return", "evaluation return", figures / "eval_return.png")
+    _curves(runs, "coverage", "coverage of the table (%)", figures / "coverage.png", scale=100.0)
+    _curves(runs, "coverage", "coverage (%)", figures / "coverage_steps.png", scale=100.0, against_steps=True)
+    _curves(runs, "max_height", "highest ball y so far (m)", figures / "max_height.png")
+    _curves(runs, "max_height", "highest ball y (m)", figures / "max_height_steps.png", against_steps=True)
+    _curves(runs, "return", "training return", figures / "train_return.png")
+    lines = ["## Curves", "", "![evaluation return](figures/eval_return.png)", ""]
+    lines += ["![coverage](figures/coverage.png)", "", "![coverage over env steps](figures/coverage_steps.png)", ""]
+    lines += ["![highest ball](figures/max_height.png)", ""]
+    lines += ["![highest ball over env steps](figures/max_height_steps.png)", ""]
+    lines += ["![training return](figures/train_return.png)", ""]
+    return lines
+
+
+_DIAGNOSTICS = [
+    ("information_gain_first", "information gain of the first plan (nats)", True),
+    ("saturated_fraction", "entries at the clamp (fraction)", False),
+    ("value_spread", "std of the last CEM iteration's values", True),
+    ("model_error_horizon_m", "open-loop ball error over the horizon (m)", False),
+    ("model_error_1step_m", "one-step ball error (m)", False),
+]
+"""The MPC agents' per-episode diagnostics the report draws: (metrics column, axis label, symlog axis)."""
+
+
+def _diagnostics_section(runs: Runs, figures: Path) -> list[str]:
+    """The MPC agents' diagnostics (information gain, clamping, CEM spread, model error); empty without any."""
+    drawn = [
+        (key, label)
+        for key, label, symlog in _DIAGNOSTICS
+        if _curves(runs, key, label, figures / f"{key}.png", symlog=symlog)
+    ]
+    if not drawn:
+        return []
+    lines = [
+        "## What the MPC agents see",
+        "",
+        "Per training episode: the information gain of the executed plan at the episode's first step (where "
+        "the within-episode posterior is still uniform), the fraction of the information term's per-step, "
+        "per-dimension entries at the clamp, the spread of the last CEM iteration's candidate values, and "
+        "the model's error in the ball position on the episode before it was trained on (one step, and open "
+        "loop over the planning horizon).",
+        "",
+    ]
+    return lines + [line for key, label in drawn for line in (f"![{label}](figures/{key}.png)", "")]
+
+
+def _visits_section(runs: Runs, figures: Path) -> list[str]:
+    """The visitation maps of each task, drawn and linked."""
+    lines = ["## Where the ball went", ""]
+    for task in TASKS:
+        if _visits(task, runs, figures / f"visits_{task}.png"):
+            lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
+    return lines
+
+
+def _gif_section(bench: Path, runs: Runs) -> list[str]:
+    """A table of the end-of-training GIFs (seed 0 of each task and agent); empty without any."""
+    gifs = [
+        (task, agent, group[0].folder / "eval.gif")
+        for (task, agent), group in runs.items()
+        if (group[0].folder / "eval.gif").exists()
+    ]
+    if not gifs:
+        return []
+    lines = ["## One evaluation episode per agent at the end of training (seed 0)", ""]
+    lines += ["| task | agent | episode |", "|---|---|---|"]
+    lines += [f"| {task} | {LABELS[agent]} | ![{agent}]({gif.relative_to(bench)}) |" for task, agent, gif in gifs]
+    return [*lines, ""]
+
+
+def _failures_section(failures: dict[str, str]) -> list[str]:
+    """The last 3,000 characters of each failed run's traceback; empty without failures."""
+    lines: list[str] = []
     if failures:
         lines += ["## Failed runs", ""]
-        for name, text in failures.items():
-            lines += [f"### {name}", "", "```", text.rstrip()[-3000:], "```", ""]
-    path = bench / "report.md"
-    atomic_write_text(path, "\n".join(lines) + "\n")
-    return path
+    for name, text in failures.items():
+        lines += [f"### {name}", "", "```", text.rstrip()[-3000:], "```", ""]
+    return lines

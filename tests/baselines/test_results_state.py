@@ -1,0 +1,105 @@
+"""Run state that outlives the machine: a bench kept under results/ resumes from a fresh clone, and a finished
+bench goes on when its episode budgets are raised, to the metrics of a bench that had them from the start."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from baselines.runner import TIMING_FIELDS, read_metrics
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+# Both kinds of learner (a checkpoint kept in the repository, one that is not), on the cheaper task.
+SMALL = ["--preset", "smoke", "--agents", "non-intrinsic,sac", "--tasks", "TiltedPushing-v0", "--no-progress"]
+
+
+def _bench(out: Path, *args: str, cwd: Path = ROOT) -> None:
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    command = [sys.executable, "-m", "baselines.bench", "--out", str(out), *SMALL, *args]
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=cwd, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
+def _rows(out: Path) -> dict[str, list[dict[str, float]]]:
+    """Every run's metrics without the timing columns (NaN as None, so that equal rows compare equal)."""
+    runs = sorted(out.glob("*/*/seed*/metrics.csv"))
+    assert runs, f"no runs under {out}"
+    return {
+        str(m.parent.relative_to(out)): [
+            {k: None if math.isnan(v) else v for k, v in r.items() if k not in TIMING_FIELDS} for r in read_metrics(m)
+        ]
+        for m in runs
+    }
+
+
+def _git(*args: str, cwd: Path) -> str:
+    env = {
+        **os.environ,
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@t",
+        "GIT_COMMITTER_NAME": "t",
+        "GIT_COMMITTER_EMAIL": "t@t",
+    }
+    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True, env=env).stdout
+
+
+def test_a_bench_under_results_resumes_from_a_fresh_clone_to_the_straight_run_s_metrics(tmp_path: Path) -> None:
+    straight = tmp_path / "straight"
+    _bench(straight, "--set", "episodes=4")
+
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    shutil.copy(ROOT / ".gitignore", repo / ".gitignore")  # the project's rules decide what is kept
+    _git("init", "-q", cwd=repo)
+    _bench(repo / "results" / "long", "--set", "episodes=2")
+    _git("add", "-A", cwd=repo)
+    _git("commit", "-qm", "state", cwd=repo)
+    tracked = _git("ls-files", cwd=repo).split()
+    assert "results/long/TiltedPushing-v0/non-intrinsic/seed0/checkpoint/agent.pt" in tracked
+    assert "results/long/TiltedPushing-v0/sac/seed0/final/sac.pt" in tracked  # the published SAC agent
+    assert not [f for f in tracked if "tensorboard" in f or "progress.json" in f or "/sac/seed0/checkpoint/" in f]
+
+    clone = tmp_path / "clone"
+    _git("clone", "-q", str(repo), str(clone), cwd=tmp_path)
+    _bench(clone / "results" / "long", "--set", "episodes=4")
+    assert _rows(clone / "results" / "long") == _rows(straight)
+    bench = json.loads((clone / "results" / "long" / "bench.json").read_text())
+    assert bench["episodes"] == 4  # the record holds the raised budget
+
+
+def test_a_finished_bench_extended_equals_one_that_had_the_longer_budget(tmp_path: Path) -> None:
+    straight, extended = tmp_path / "straight", tmp_path / "extended"
+    _bench(straight, "--set", "episodes=4")
+    _bench(extended, "--set", "episodes=2")
+    final = json.loads((extended / "TiltedPushing-v0" / "non-intrinsic" / "seed0" / "final_eval.json").read_text())
+    assert final["episodes"] == 2 and len(final["returns"]) == 2  # the smoke preset's 2 evaluation episodes
+    _bench(extended, "--set", "episodes=4")
+    assert _rows(extended) == _rows(straight)
+    for run in ("non-intrinsic", "sac"):
+        done = json.loads((extended / "TiltedPushing-v0" / run / "seed0" / "done.json").read_text())
+        assert done["episodes"] == (4 if run == "non-intrinsic" else 8)
+        moved_on = json.loads((extended / "TiltedPushing-v0" / run / "seed0" / "final_eval.json").read_text())
+        again = json.loads((straight / "TiltedPushing-v0" / run / "seed0" / "final_eval.json").read_text())
+        assert moved_on == again  # the final model is evaluated afresh at the new end
+
+
+def test_a_bench_cannot_be_shortened_and_other_settings_are_still_refused(tmp_path: Path) -> None:
+    out = tmp_path / "bench"
+    _bench(out, "--set", "episodes=2")
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    for args, message in (
+        (["--set", "episodes=1"], "trained longer (episodes: 2 there, 1 now)"),
+        (["--set", "episodes=3", "--set", "eval_every=3"], "eval_every: 2 there, 3 now"),
+    ):
+        command = [sys.executable, "-m", "baselines.bench", "--out", str(out), *SMALL, *args]
+        result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+        assert result.returncode != 0 and message in result.stderr, result.stderr[-2000:]
