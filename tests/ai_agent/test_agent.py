@@ -73,7 +73,7 @@ def test_seeded_runs_are_reproducible(tmp_path: Path) -> None:
     assert set(a[0]) == set(METRIC_FIELDS)
 
 
-def _cli(out: Path, episodes: int) -> list[str]:
+def _cli(out: Path, episodes: int, env_id: str = ENV_ID) -> list[str]:
     sets = [arg for item in SMALL for arg in ("--set", item)]
     return [
         sys.executable,
@@ -81,7 +81,7 @@ def _cli(out: Path, episodes: int) -> list[str]:
         "ai_agent",
         "train",
         "--env",
-        ENV_ID,
+        env_id,
         "--import",
         "tests.ai_agent.toy_env",
         "--episodes",

@@ -3,39 +3,19 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 from ai_agent.files import LOCK_FILE, LOCK_OWNER_FILE
+from tests.processes import folder_held_elsewhere
 
-from .test_agent import SMALL
+from .test_agent import _cli
 from .toy_env import BROKEN_ENV_ID, ENV_ID
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _train(out: Path, env_id: str, *extra: str) -> list[str]:
-    sets = [arg for item in SMALL for arg in ("--set", item)]
-    return [
-        sys.executable,
-        "-m",
-        "ai_agent",
-        "train",
-        "--env",
-        env_id,
-        "--import",
-        "tests.ai_agent.toy_env",
-        "--episodes",
-        "2",
-        "--preset",
-        "paper",
-        "--threads",
-        "1",
-        "--out",
-        str(out),
-        *sets,
-        *extra,
-    ]
+    return [*_cli(out, 2, env_id), *extra]  # a later --episodes wins
 
 
 def test_a_failure_in_training_prints_its_cause_and_traceback_file_and_keeps_the_run(tmp_path: Path) -> None:
@@ -67,31 +47,11 @@ def test_a_successful_attempt_removes_the_previous_attempt_s_error_file(tmp_path
 
 def test_a_second_train_on_a_held_folder_is_refused_naming_the_holder(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys, time\n"
-            "from ai_agent.files import hold_folder\n"
-            f"with hold_folder({str(out)!r}):\n"
-            "    print('held', flush=True)\n"
-            "    sys.stdin.readline()\n",
-        ],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
-    try:
-        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+    with folder_held_elsewhere(out) as pid:
         result = subprocess.run(_train(out, ENV_ID), capture_output=True, text=True, cwd=ROOT, timeout=300)
         assert result.returncode == 2, result.stderr[-2000:]
         last = result.stderr.strip().splitlines()[-1]
-        assert f"{out} is in use by another run (pid {holder.pid} on host" in last, last
+        assert f"{out} is in use by another run (pid {pid} on host" in last, last
         assert "Traceback" not in result.stderr and not (out / "metrics.csv").exists()
-    finally:
-        assert holder.stdin is not None
-        holder.stdin.close()
-        holder.wait(timeout=30)
     # Once the holder is gone, the folder is free again.
     assert (out / LOCK_FILE).exists() and not (out / LOCK_OWNER_FILE).exists()

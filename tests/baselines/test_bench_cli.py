@@ -14,6 +14,7 @@ from baselines.bench.cli import main
 from baselines.bench.publish import relative_command
 from baselines.config import make_bench_config
 from baselines.runner import Job, run_job
+from tests.processes import folder_held_elsewhere
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -45,34 +46,14 @@ def test_a_failing_job_is_reported_but_interrupts_and_exits_pass_through(
 
 def test_a_second_bench_on_a_held_folder_is_refused_naming_the_holder(tmp_path: Path) -> None:
     out = tmp_path / "bench"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys\n"
-            "from ai_agent.files import hold_folder\n"
-            f"with hold_folder({str(out)!r}):\n"
-            "    print('held', flush=True)\n"
-            "    sys.stdin.readline()\n",
-        ],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
-    try:
-        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+    with folder_held_elsewhere(out) as pid:
         cmd = [sys.executable, "-m", "baselines.bench", "--preset", "smoke", "--out", str(out), "--no-progress"]
         result = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
         assert result.returncode == 2, result.stderr[-2000:]
         last = result.stderr.strip().splitlines()[-1]
-        assert f"{out} is in use by another run (pid {holder.pid} on host" in last, last
+        assert f"{out} is in use by another run (pid {pid} on host" in last, last
         assert "Traceback" not in result.stderr
         assert not (out / "bench.json").exists()  # the settings are checked and recorded under the lock only
-    finally:
-        assert holder.stdin is not None
-        holder.stdin.close()
-        holder.wait(timeout=30)
 
 
 def test_device_cuda_without_cuda_is_a_one_line_error(

@@ -18,7 +18,7 @@ from gymnasium import spaces
 from torch import Tensor
 
 from ai_agent.config import AgentConfig, make_config
-from ai_agent.files import atomic_write, load_checkpoint
+from ai_agent.files import atomic_write, load_checkpoint, plain_values
 from ai_agent.models.dynamics import EnsembleDynamics
 from ai_agent.objectives.free_energy import ExpectedFreeEnergy
 from ai_agent.planning.cem import CrossEntropyPlanner
@@ -367,9 +367,9 @@ class Agent:
             "format": CHECKPOINT_FORMAT,
             "config": self.config.to_dict(),
             "dynamics": self.dynamics.state_dict(),
-            "normalizers": {
-                n: _tensors(getattr(self.dynamics, n).state_dict()) for n in ("obs_norm", "action_norm", "reward_norm")
-            },
+            "normalizers": plain_values(
+                {n: getattr(self.dynamics, n).state_dict() for n in ("obs_norm", "action_norm", "reward_norm")}
+            ),
             "optimizer": self.trainer.optimizer.state_dict(),
             "buffer": self.buffer.state_dict(),
             "cache": cache,
@@ -452,13 +452,8 @@ CHECKPOINT_FORMAT = 2
 """The version of ``Agent.save``'s file. 2: tensors and plain values only (``weights_only`` loads)."""
 
 
-def _tensors(state: dict[str, Any]) -> dict[str, Any]:
-    """numpy arrays as tensors (``weights_only`` loads no numpy objects); everything else as it is."""
-    return {k: torch.from_numpy(np.array(v)) if isinstance(v, np.ndarray) else v for k, v in state.items()}
-
-
 def _arrays(state: dict[str, Any]) -> dict[str, Any]:
-    """``_tensors``' inverse."""
+    """numpy arrays back from ``plain_values``' tensors (what the normalizers keep)."""
     return {k: v.numpy() if isinstance(v, Tensor) else v for k, v in state.items()}
 
 

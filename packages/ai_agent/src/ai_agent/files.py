@@ -27,6 +27,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 __all__ = [
@@ -277,3 +278,17 @@ def load_checkpoint(path: str | Path, what: str, map_location: str | None = "cpu
     if not isinstance(state, dict):
         raise ValueError(f"{path} is not {what} checkpoint (it holds a {type(state).__name__}, not a dict)")
     return state
+
+
+def plain_values(value: Any) -> Any:
+    """``value`` with numpy arrays as tensors and numpy scalars as Python numbers: what ``torch.load``
+    reads with ``weights_only=True``."""
+    if isinstance(value, dict):
+        return {k: plain_values(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(plain_values(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.array(value))
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

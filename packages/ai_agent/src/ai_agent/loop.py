@@ -47,7 +47,7 @@ from ai_agent.episodes import (
     run_episode,
     step_counter,
 )
-from ai_agent.files import atomic_write, atomic_write_text, hold_folder, load_checkpoint, replace_folder
+from ai_agent.files import atomic_write, atomic_write_text, hold_folder, load_checkpoint, plain_values, replace_folder
 
 __all__ = [
     "CHECKPOINT",
@@ -241,7 +241,7 @@ def _run_loop(
             write_metrics(out / "metrics.csv", rows, list(fields))
             if writer is not None:
                 writer.flush()
-            state = _plain(
+            state = plain_values(
                 {
                     "rows": rows,
                     "episode": episode,
@@ -291,20 +291,6 @@ def read_final_evaluation(out: str | Path) -> dict[str, Any] | None:
         return None
     data: dict[str, Any] = json.loads(path.read_text())
     return data
-
-
-def _plain(value: Any) -> Any:
-    """``value`` with numpy arrays as tensors and numpy scalars as Python numbers: what ``torch.load``
-    reads with ``weights_only=True``."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return type(value)(_plain(v) for v in value)
-    if isinstance(value, np.ndarray):
-        return torch.from_numpy(np.array(value))
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def tensorboard_writer(folder: Path) -> Any:
