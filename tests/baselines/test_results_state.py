@@ -1,5 +1,5 @@
-"""Run state that outlives the machine: a bench kept under results/ resumes from a fresh clone, and a finished
-bench goes on when its episode budgets are raised, to the metrics of a bench that had them from the start."""
+"""Run state that outlives the machine: a bench kept under results/ resumes from a fresh clone, and a paused or
+finished bench goes on (to its budget, or to a raised one) to the metrics of a bench that never stopped."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from baselines.runner import TIMING_FIELDS, read_metrics
+from baselines.runner import TIMING_FIELDS, read_metrics, read_segments
 
 pytestmark = pytest.mark.slow
 
@@ -22,11 +22,12 @@ ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--preset", "smoke", "--agents", "non-intrinsic,sac", "--tasks", "TiltedPushing-v0", "--no-progress"]
 
 
-def _bench(out: Path, *args: str, cwd: Path = ROOT) -> None:
+def _bench(out: Path, *args: str, cwd: Path = ROOT) -> str:
     env = {**os.environ, "MUJOCO_GL": "egl"}
     command = [sys.executable, "-m", "baselines.bench", "--out", str(out), *SMALL, *args]
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=cwd, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
+    return result.stdout
 
 
 def _rows(out: Path) -> dict[str, list[dict[str, float]]]:
@@ -66,6 +67,7 @@ def test_a_bench_under_results_resumes_from_a_fresh_clone_to_the_straight_run_s_
     tracked = _git("ls-files", cwd=repo).split()
     assert "results/long/TiltedPushing-v0/non-intrinsic/seed0/checkpoint/agent.pt" in tracked
     assert "results/long/TiltedPushing-v0/sac/seed0/final/sac.pt" in tracked  # the published SAC agent
+    assert "results/long/TiltedPushing-v0/sac/seed0/segments.json" in tracked  # which code trained what
     assert not [f for f in tracked if "tensorboard" in f or "progress.json" in f or "/sac/seed0/checkpoint/" in f]
 
     clone = tmp_path / "clone"
@@ -76,9 +78,17 @@ def test_a_bench_under_results_resumes_from_a_fresh_clone_to_the_straight_run_s_
     assert bench["episodes"] == 4  # the record holds the raised budget
 
 
-def test_a_finished_bench_extended_equals_one_that_had_the_longer_budget(tmp_path: Path) -> None:
+def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_path: Path) -> None:
     straight, extended = tmp_path / "straight", tmp_path / "extended"
     _bench(straight, "--set", "episodes=4")
+    for _ in range(2):  # the second time, the runs are already at their pause: nothing trains
+        shown = _bench(extended, "--set", "episodes=2", "--until", "1")
+        assert "2 run(s) paused at --until 1" in shown
+    for run, paused_at in (("non-intrinsic", 1), ("sac", 2)):  # SAC's: times the smoke preset's factor 2
+        folder = extended / "TiltedPushing-v0" / run / "seed0"
+        assert len(read_metrics(folder / "metrics.csv")) == paused_at
+        assert not (folder / "done.json").exists() and not (folder / "final_eval.json").exists()
+        assert json.loads((folder / "progress.json").read_text())["status"] == "paused"
     _bench(extended, "--set", "episodes=2")
     final = json.loads((extended / "TiltedPushing-v0" / "non-intrinsic" / "seed0" / "final_eval.json").read_text())
     assert final["episodes"] == 2 and len(final["returns"]) == 2  # the smoke preset's 2 evaluation episodes
@@ -90,6 +100,10 @@ def test_a_finished_bench_extended_equals_one_that_had_the_longer_budget(tmp_pat
         moved_on = json.loads((extended / "TiltedPushing-v0" / run / "seed0" / "final_eval.json").read_text())
         again = json.loads((straight / "TiltedPushing-v0" / run / "seed0" / "final_eval.json").read_text())
         assert moved_on == again  # the final model is evaluated afresh at the new end
+        # One segment per start that trained: the pause, the budget of 2, the raised budget of 4.
+        segments = read_segments(extended / "TiltedPushing-v0" / run / "seed0")
+        assert [s["from_episode"] for s in segments] == ([0, 1, 2] if run == "non-intrinsic" else [0, 2, 4])
+        assert all(s["commit"] == segments[0]["commit"] != "" for s in segments)
 
 
 def test_a_bench_cannot_be_shortened_and_other_settings_are_still_refused(tmp_path: Path) -> None:

@@ -160,9 +160,13 @@ def run_loop(
     recorders: Sequence[Recorder] = (),
     progress: Callable[[dict[str, Any]], None] | None = None,
     on_step: Callable[[str, int], None] | None = None,
+    stop: int | None = None,
 ) -> list[dict[str, Any]]:
     """Train ``learner`` up to ``episodes`` episodes in ``out``, resuming from its checkpoint if it has one.
 
+    ``stop`` pauses the run after that many episodes (with a checkpoint there); the run stays one of
+    ``episodes`` (its evaluation schedule is the same, and the final evaluation waits for the last episode),
+    so a later call without ``stop`` goes on as if it had never paused.
     ``progress(row)`` is called after every episode with its metrics row, ``on_step(phase, step)`` at every
     env step (phase ``"train"`` or ``"eval k/N"``), so a progress bar can move inside long episodes.
     Returns every row of the run (the resumed ones included).
@@ -170,6 +174,8 @@ def run_loop(
     _check_counts(
         episodes=episodes, eval_every=eval_every, eval_episodes=eval_episodes, checkpoint_every=checkpoint_every
     )
+    if stop is not None and stop < 1:
+        raise ValueError(f"stop must be >= 1 (episodes to train before pausing), got {stop}")
     missing = [f for r in recorders for f in r.fields if f not in fields]
     if missing:
         raise ValueError(f"the metrics fields do not name the recorders' columns {missing}")
@@ -188,6 +194,7 @@ def run_loop(
             recorders,
             progress,
             on_step,
+            episodes if stop is None else min(stop, episodes),
         )
 
 
@@ -203,6 +210,7 @@ def _run_loop(
     recorders: Sequence[Recorder],
     progress: Callable[[dict[str, Any]], None] | None,
     on_step: Callable[[str, int], None] | None,
+    stop: int,
 ) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     start, wall_offset, env_steps = 0, 0.0, 0
@@ -218,7 +226,7 @@ def _run_loop(
         wall_offset, env_steps = state["wall_s"], state["env_steps"]
     writer = tensorboard_writer(out)
     started = time.perf_counter()
-    for episode in range(start, episodes):
+    for episode in range(start, stop):
         row: dict[str, Any] = {"episode": episode, "eval_return": math.nan, "eval_success": math.nan}
         if episode >= learner.random_episodes and (episode + 1) % eval_every == 0:
             seeds = evaluation_seeds(seed, episode, eval_episodes)
@@ -237,7 +245,7 @@ def _run_loop(
             recorder.record(episode, result, row)
         rows.append({k: row.get(k, math.nan) for k in fields})
         log_scalars(writer, rows[-1], episode)
-        if (episode + 1) % checkpoint_every == 0 or episode + 1 == episodes:
+        if (episode + 1) % checkpoint_every == 0 or episode + 1 in (stop, episodes):
             write_metrics(out / "metrics.csv", rows, list(fields))
             if writer is not None:
                 writer.flush()
@@ -260,7 +268,7 @@ def _run_loop(
             progress(rows[-1])
     if writer is not None:
         writer.close()
-    if episodes > learner.random_episodes and not _final_evaluation_done(out, episodes):
+    if stop == episodes > learner.random_episodes and not _final_evaluation_done(out, episodes):
         # The model as trained to the end (the evaluations in the rows come before their episode). It runs
         # after the last checkpoint, so a run extended later continues from the model before it.
         seeds = evaluation_seeds(seed, episodes, eval_episodes)

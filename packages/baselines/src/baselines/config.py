@@ -132,8 +132,11 @@ class BenchConfig:
     sac_her: HERConfig = field(default_factory=HERConfig)
     """SAC + HER's hyperparameters (``sac_her.KEY=VALUE``)."""
 
-    def episodes_for(self, task: str, agent: str) -> int:
-        base = self.maze_episodes if "Maze" in task else self.episodes
+    def episodes_for(self, task: str, agent: str, base: int | None = None) -> int:
+        """The training episodes of ``agent`` on ``task``: its budget, or with ``base`` the episodes that
+        correspond to ``base`` MPC-agent episodes (SAC's are ``sac_episode_factor`` times as many)."""
+        if base is None:
+            base = self.maze_episodes if "Maze" in task else self.episodes
         return base * self.sac_episode_factor if agent in SAC_AGENTS else base
 
     def to_dict(self) -> dict[str, Any]:

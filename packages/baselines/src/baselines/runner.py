@@ -8,6 +8,7 @@ A run folder holds::
     visits/episode_NNNNNN.npy   cumulative 50 x 50 ball-visitation counts after NNNNNN episodes
     checkpoint/        the agent's files + runner.pt (rows, grid, counters); replaced atomically
     progress.json      the current episode, for the bench's progress bars
+    segments.json      one entry per start or resume of the run: the code's commit and the episode it began at
     eval.gif           one evaluation episode at the end of training (seed 0 only)
     done.json          written last: the run is finished and will be skipped by a re-run
     error.txt          the traceback, if the run failed
@@ -22,18 +23,31 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import subprocess
 import traceback
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from ai_agent.episodes import GIF_SEED_OFFSET
-from ai_agent.files import atomic_write_text, render_fps, write_gif
+from ai_agent.files import atomic_write_text, load_checkpoint, render_fps, write_gif
 from ai_agent.loop import METRIC_FIELDS as LOOP_FIELDS
-from ai_agent.loop import TIMING_FIELDS, read_metrics, run_loop
+from ai_agent.loop import RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
 from baselines.config import BenchConfig
 
-__all__ = ["DEVICES", "FINAL_AGENT", "METRIC_FIELDS", "TIMING_FIELDS", "Job", "read_metrics", "run_job"]
+__all__ = [
+    "DEVICES",
+    "FINAL_AGENT",
+    "METRIC_FIELDS",
+    "SEGMENTS",
+    "TIMING_FIELDS",
+    "Job",
+    "code_commit",
+    "read_metrics",
+    "read_segments",
+    "run_job",
+]
 
 FINAL_AGENT = "final"
 """A finished SAC run's trained policy alone (``SACTrainer.save_policy``, 0.3 MB): the published agent. The
@@ -45,6 +59,11 @@ DEVICES = ("cpu", "cuda")
 METRIC_FIELDS = [*LOOP_FIELDS, "coverage", "max_height", "model_error_1step_m", "model_error_horizon_m"]
 """The loop's schema, then the bench's columns: the visitation grid's coverage and highest ball, and the
 MPC agents' held-out ball error in metres (NaN for SAC)."""
+
+SEGMENTS = "segments.json"
+"""The run's segments: every start or resume appends the commit of the code and the episode it starts at,
+so a run that spans machines says which code trained which episodes (segment k trained the episodes from
+its ``from_episode`` to the next segment's)."""
 
 
 @dataclass
@@ -62,6 +81,11 @@ class Job:
     record_gif: bool = False
     cost: float = 1.0
     """Expected cost relative to other jobs (orders the queue, weights the progress bar)."""
+    until: int | None = None
+    """Pause the run after this many MPC-agent episodes (``--until``; SAC's runs at ``sac_episode_factor``
+    times as many), short of its budget: it checkpoints
+    there and a later bench goes on from it. Not a setting of the bench: the run is the same as one that
+    never paused (its budget, evaluations and snapshots stay the full run's). None: run to the budget."""
 
     @property
     def name(self) -> str:
@@ -71,7 +95,8 @@ class Job:
 def run_job(job: Job) -> dict[str, Any]:
     """Run (or resume, or skip if finished) one job.
 
-    A failure of the run (any ``Exception``) comes back as a ``failed`` result with its traceback, also
+    A run stopped at ``job.until`` before its budget comes back ``paused`` (no ``done.json``: a re-run goes
+    on). A failure of the run (any ``Exception``) comes back as a ``failed`` result with its traceback, also
     written to ``error.txt``; an interrupt (``KeyboardInterrupt``) or an exit (``SystemExit``) is not a
     failure of the job and passes through, so that Ctrl-C and ``sys.exit`` stop the bench.
     """
@@ -91,7 +116,7 @@ def run_job(job: Job) -> dict[str, Any]:
         atomic_write_text(folder / "error.txt", text)
         _write_json(folder / "progress.json", {"status": "failed"})
         return {"name": job.name, "status": "failed", "traceback": text}
-    return {"name": job.name, "status": "finished", **summary}
+    return {"name": job.name, "status": summary.pop("status"), **summary}
 
 
 def _run(job: Job, folder: Path) -> dict[str, Any]:
@@ -106,8 +131,14 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     torch.set_num_threads(max(1, job.threads))
     config = BenchConfig.from_dict(job.config)
     episodes = config.episodes_for(job.task, job.agent)
+    stop = episodes if job.until is None else min(episodes, config.episodes_for(job.task, job.agent, job.until))
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "error.txt").unlink(missing_ok=True)
+    start = _episodes_done(folder)
+    if stop < episodes and start >= stop:  # paused here before: nothing to do until the bench goes further
+        _write_json(folder / "progress.json", {"status": "paused", "episode": start, "episodes": episodes})
+        return {"status": "paused", "episodes": start, "wall_s": 0.0}
+    _add_segment(folder, start)
 
     if job.agent in SAC_AGENTS:
         from baselines.agents.sac import SACTrainer
@@ -133,7 +164,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         done = int(row["episode"]) + 1
         _write_json(
             folder / "progress.json",
-            {"status": "running", "episode": done, "episodes": episodes, "return": row["return"]},
+            {"status": "running", "episode": done, "episodes": episodes, "until": stop, "return": row["return"]},
         )
 
     rows = run_loop(
@@ -147,7 +178,12 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         fields=METRIC_FIELDS,
         recorders=[visits],
         progress=progress,
+        stop=stop,
     )
+    if stop < episodes:
+        trainer.close()
+        _write_json(folder / "progress.json", {"status": "paused", "episode": stop, "episodes": episodes})
+        return {"status": "paused", "episodes": stop, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     if job.agent in SAC_AGENTS:
         # The trained policy alone (the replay buffer and the critics only serve training): what is published.
@@ -162,7 +198,56 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     trainer.close()
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
     _write_json(folder / "done.json", summary)
-    return summary
+    return {"status": "finished", **summary}
+
+
+def _episodes_done(folder: Path) -> int:
+    """Training episodes the run's latest checkpoint holds (0 without one)."""
+    checkpoint = find_checkpoint(folder)
+    if checkpoint is None:
+        return 0
+    return int(load_checkpoint(checkpoint / RUN_STATE, "a run's")["episode"]) + 1
+
+
+def _add_segment(folder: Path, start: int) -> None:
+    segments = read_segments(folder)
+    segments.append(
+        {
+            "commit": code_commit(),
+            "from_episode": start,
+            "started": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        }
+    )
+    atomic_write_text(folder / SEGMENTS, json.dumps(segments, indent=2) + "\n")
+
+
+def read_segments(folder: str | Path) -> list[dict[str, Any]]:
+    """The run's segments (``SEGMENTS``), oldest first; empty for a run recorded before they existed."""
+    path = Path(folder) / SEGMENTS
+    if not path.exists():
+        return []
+    data: list[dict[str, Any]] = json.loads(path.read_text())
+    return data
+
+
+def code_commit() -> str:
+    """The git commit of the code that runs (``-dirty`` when the packages' tracked files have local changes),
+    or ``unknown`` outside a git checkout. Changes elsewhere (a bench's results/ folder) do not count."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ":/packages", ":/constraints.txt"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return head.stdout.strip()[:12] + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:

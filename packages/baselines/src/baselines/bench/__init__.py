@@ -42,6 +42,10 @@ class BenchResult:
     def failed(self) -> list[str]:
         return [name for name, r in self.results.items() if r["status"] == "failed"]
 
+    @property
+    def paused(self) -> list[str]:
+        return [name for name, r in self.results.items() if r["status"] == "paused"]
+
 
 def create_out(out: Path) -> None:
     """Create the bench folder ``out`` if it is missing; a ValueError names it when it cannot be written."""
@@ -95,8 +99,11 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
         atomic_write_text(recorded, json.dumps(config.to_dict(), indent=2, sort_keys=True))
 
 
-def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu") -> list[Job]:
-    """Every (task, agent, seed) of ``config`` as a job in ``out``, the most expensive first."""
+def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu", until: int | None = None) -> list[Job]:
+    """Every (task, agent, seed) of ``config`` as a job in ``out``, the most expensive first; ``until``
+    pauses them after that many (MPC-agent) episodes (``Job.until``)."""
+    if until is not None and until < 1:
+        raise ValueError(f"until must be >= 1 (episodes to train before pausing), got {until}")
     jobs = [
         Job(
             task=task,
@@ -107,7 +114,8 @@ def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu")
             threads=threads,
             device=device,
             record_gif=config.gif and seed == 0,
-            cost=_COST[agent] * config.episodes_for(task, agent),
+            cost=_COST[agent] * min(config.episodes_for(task, agent), config.episodes_for(task, agent, until)),
+            until=until,
         )
         for task in config.tasks
         for agent in config.agents
@@ -127,8 +135,12 @@ def run_bench(
     title: str = "",
     command: str = "",
     device: str = "cpu",
+    until: int | None = None,
 ) -> BenchResult:
     """Run (or resume) every job of ``config`` into ``out`` and write ``out/report.md``.
+
+    ``until`` pauses every run after that many episodes (SAC's: times ``sac_episode_factor``), short of the
+    budget; a later bench without it goes on as if the runs had never paused.
 
     ``out`` is held for the whole bench (``ai_agent.files.hold_folder``): a second bench on it gets
     ``FolderInUseError`` naming this one. ``device`` is where the agents' networks run (``cpu``, ``cuda``).
@@ -149,7 +161,7 @@ def run_bench(
         prepare_out(out, config)
         if command:
             atomic_write_text(out / "command.txt", command + "\n")
-        jobs = make_jobs(config, out, threads, device)
+        jobs = make_jobs(config, out, threads, device, until)
         results = execute(jobs, workers, ray, progress)
         failures = {name: r["traceback"] for name, r in results.items() if r["status"] == "failed"}
         report = write_report(out, title=title, command=command, failures=failures)

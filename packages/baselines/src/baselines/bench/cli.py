@@ -51,6 +51,13 @@ def parser() -> argparse.ArgumentParser:
         type=int,
         help=f"parallel jobs (default: the cores, {available_cores()}); with --ray, Ray schedules by CPUs instead",
     )
+    p.add_argument(
+        "--until",
+        type=int,
+        metavar="EPISODES",
+        help="pause every run after this many episodes (SAC's: times sac_episode_factor), short of the budget; "
+        "a later bench without it (or with a larger one) goes on as if it had never paused",
+    )
     p.add_argument("--threads", type=int, help="torch threads per job (default: cores // workers)")
     p.add_argument(
         "--device",
@@ -105,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if args.threads is not None and args.threads < 1:
             raise ValueError(f"--threads must be >= 1, got {args.threads}")
+        if args.until is not None and args.until < 1:
+            raise ValueError(f"--until must be >= 1 (episodes to train before pausing), got {args.until}")
         _check_device(args.device)
         from baselines.config import validate
 
@@ -127,8 +136,11 @@ def main(argv: list[str] | None = None) -> int:
             title=preset,
             command=command,
             device=args.device,
+            until=args.until,
         )
     print(f"report: {result.report}")
+    if result.paused:
+        print(f"{len(result.paused)} run(s) paused at --until {args.until}: re-run without it to go on")
     if result.failed:
         print(f"{len(result.failed)} run(s) failed: {', '.join(result.failed)}", file=sys.stderr)
         return 1

@@ -43,8 +43,10 @@ def _fraction(job: Job) -> tuple[float, str]:
         return 1.0, ""
     if data.get("status") != "running":
         return 0.0, ""
+    # A run paused by --until is weighted up to its pause (Job.cost), so its fraction is of that too.
     episode, episodes = data.get("episode", 0), max(1, data.get("episodes", 1))
-    return episode / episodes, f"{job.agent}@{job.task.split('-')[0]}#{job.seed} {episode}/{episodes}"
+    line = f"{job.agent}@{job.task.split('-')[0]}#{job.seed} {episode}/{episodes}"
+    return episode / max(1, data.get("until", episodes)), line
 
 
 class _Progress:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import platform
-import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -23,7 +22,7 @@ from ai_agent.loop import read_final_evaluation
 from baselines.bench.executor import available_cores
 from baselines.bench.publish import relative_command
 from baselines.config import AGENTS, TASKS
-from baselines.runner import TIMING_FIELDS, read_metrics
+from baselines.runner import TIMING_FIELDS, code_commit, read_metrics, read_segments
 
 __all__ = ["RunSummary", "collect", "write_report"]
 
@@ -358,19 +357,6 @@ def identical_across_tasks(runs: dict[tuple[str, str], list[RunSummary]]) -> lis
     return same
 
 
-def _commit() -> str:
-    """The git commit of the code that wrote this report (``-dirty`` with local changes), or ``unknown``."""
-    here = Path(__file__).resolve().parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
-        if head.returncode != 0:
-            return "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=here, capture_output=True, text=True, timeout=10)
-        return head.stdout.strip()[:12] + ("-dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
 def _versions() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -431,6 +417,7 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
         lines += _visits_section(runs, figures)
         lines += _gif_section(bench, runs)
         lines += _settings(bench, runs)
+        lines += _segments_section(bench, runs)
     lines += _failures_section(failures or {})
     path = bench / "report.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
@@ -458,7 +445,7 @@ def _header(bench: Path, title: str, command: str) -> list[str]:
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [f"# Bench report{': ' + title if title else ''}", ""]
     lines.append(f"Written {now} on {platform.node()} ({platform.processor() or platform.machine()}, ")
-    lines[-1] += f"{available_cores()} cores, Python {platform.python_version()}), code at commit {_commit()}; "
+    lines[-1] += f"{available_cores()} cores, Python {platform.python_version()}), code at commit {code_commit()}; "
     lines[-1] += f"{_versions()}. Each agent's hyperparameters are under *Settings* at the end."
     recorded = bench / "command.txt"
     if not command and recorded.exists():
@@ -559,6 +546,30 @@ def _gif_section(bench: Path, runs: Runs) -> list[str]:
     lines += ["| task | agent | episode |", "|---|---|---|"]
     lines += [f"| {task} | {LABELS[agent]} | ![{agent}]({gif.relative_to(bench)}) |" for task, agent, gif in gifs]
     return [*lines, ""]
+
+
+def _segments_section(bench: Path, runs: Runs) -> list[str]:
+    """Which code trained which episodes of each run (its ``segments.json``); empty if no run records any."""
+    rows = []
+    for group in runs.values():
+        for run in group:
+            segments = read_segments(run.folder)
+            ends = [s["from_episode"] for s in segments[1:]] + [len(run.rows)]
+            name = run.folder.relative_to(bench)
+            rows += [
+                f"| {name} | {_span(s['from_episode'], end)} | {s['commit']} | {s['started']} |"
+                for s, end in zip(segments, ends, strict=True)
+            ]
+    if not rows:
+        return []
+    lines = ["## Segments", "", "Each start or resume of a run, with the commit of its code, and the training "]
+    lines[-1] += "episodes (1-based) it contributed: up to the next segment's start (episodes after the last "
+    lines[-1] += "checkpoint of a machine that stopped are trained again by the next segment)."
+    return [*lines, "", "| run | episodes | commit | started (UTC) |", "|---|---|---|---|", *rows, ""]
+
+
+def _span(start: int, end: int) -> str:
+    return f"{start + 1}–{end}" if end > start else "none kept"
 
 
 def _failures_section(failures: dict[str, str]) -> list[str]:
