@@ -43,3 +43,28 @@ def test_help_lists_every_key_with_its_default_and_doc() -> None:
         assert key in bench
     assert "non_intrinsic_actions = 'sample'" in bench
     assert len(describe_keys(make_bench_config("default"))) == 38
+
+
+def test_make_config_defaults_to_the_fast_preset_as_the_agent_and_the_cli_do() -> None:
+    assert make_config() == make_config("fast") != make_config("paper")
+
+
+def test_changed_settings_names_each_difference_and_reads_old_records_by_their_table() -> None:
+    from ai_agent.config import ANY_VALUE, changed_settings, flatten
+
+    assert flatten({"a": {"b": 1, "c": {}}, "d": (1, 2)}) == {"a.b": 1, "a.c": {}, "d": (1, 2)}
+    recorded = {"run": {"episodes": 10, "eval_every": 5}, "agent": {"planner": {"horizon": 30}}}
+    current = {
+        "run": {"episodes": 20, "eval_every": 5, "eval_episodes": 1},
+        "agent": {"planner": {"horizon": (25,)}, "new": {"x": 3}},
+    }
+    added_later = {"run.eval_episodes": 1, "agent.new": ANY_VALUE}
+    # The budget is ignored; the added keys count as what the old run did; a tuple compares as its JSON list.
+    assert changed_settings(recorded, current, added_later, ignored=("run.episodes",)) == [
+        ("agent.planner.horizon", 30, [25])
+    ]
+    assert changed_settings(recorded, {**current, "run": {"eval_every": 5, "eval_episodes": 5}}, added_later) == [
+        ("agent.planner.horizon", 30, [25]),
+        ("run.episodes", 10, None),
+        ("run.eval_episodes", 1, 5),
+    ]

@@ -86,7 +86,8 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
     assert her["agent_config"]["goal"] == "table" and her["agent_config"]["n_sampled_goal"] == 4
     for label in ("active inference", "non-intrinsic MPC", "SAC", "SAC + HER"):
         assert report.count(f"| {label} | 1 |") == 2
-    assert report.count("| first success |") == len(TASKS)  # the per-seed tables
+    assert report.count("| first success | first eval success |") == len(TASKS)  # the per-seed tables
+    assert "## Segments" in report and f"| {TASKS[0]}/ai/seed0 | 1–3 |" in report  # one start, all 3 kept
     # What a researcher needs to trust it: commit, versions, every agent's hyperparameters, links to the data.
     assert "code at commit " in report and "torch 2." in report and "stable_baselines3 2." in report
     assert "## Settings" in report and report.count(": hyperparameters</summary>") == len(AGENTS)
@@ -96,7 +97,7 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             where = f"{task}/{agent}/seed0"
             assert f"[metrics]({where}/metrics.csv) · [tensorboard]({where}/tensorboard)" in report
     assert "95 % Student-t interval" in report and "σ = 0.001" in report
-    figures = ["eval_return", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
+    figures = ["evaluation", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
     figures += ["information_gain_first", "saturated_fraction", "value_spread", "model_error_horizon_m"]
     for name in (*figures, *(f"visits_{t}" for t in TASKS)):
         _png_ok(out / "figures" / f"{name}.png")

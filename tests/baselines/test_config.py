@@ -137,7 +137,7 @@ def test_a_bench_recorded_before_a_new_section_resumes_and_records_it(tmp_path: 
     recorded = json.loads((tmp_path / "bench.json").read_text())
     assert recorded["sac_her"]["buffer_size"] == 300_000
     # Once recorded, the new section is compared like any other.
-    with pytest.raises(ValueError, match="\\(sac_her differs\\)"):
+    with pytest.raises(ValueError, match=r"\(sac_her\.gamma: 0\.95 there, 0\.99 now\)"):
         prepare_out(tmp_path, make_bench_config("long", ["sac_her.gamma=0.99"]))
 
 

@@ -1,14 +1,25 @@
-"""The report's statistics: the interval over seeds and the note on runs identical across tasks."""
+"""The report's statistics: the interval over seeds, the note on runs identical across tasks, where the
+evaluations sit on the axes, the latest visitation map of a run under way, its notes and segments."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from baselines.bench.report import RunSummary, _stat, confidence_interval, identical_across_tasks
+from baselines.bench.report import (
+    RunSummary,
+    _notes_section,
+    _segments_section,
+    _stat,
+    _visit_maps,
+    confidence_interval,
+    evaluation_points,
+    identical_across_tasks,
+)
 from baselines.config import TASKS
 
 
@@ -40,3 +51,74 @@ def test_runs_identical_on_both_tasks_are_named_and_timings_do_not_count() -> No
         (TASKS[1], "ai"): [_run(TASKS[1], "ai", [0.1, 0.3], wall=1.0)],
     }
     assert identical_across_tasks(runs) == ["sac"]
+
+
+def _evaluated(folder: Path, final: dict[str, float] | None) -> RunSummary:
+    # 4 episodes of 30 steps; evaluations before episodes 1 and 3 (after 1 and 3 trained), success at the 2nd.
+    evals = {1: (0.5, 0.0), 3: (1.5, 0.4)}
+    rows = [
+        {
+            "episode": float(i),
+            "env_steps": 30.0 * (i + 1),
+            "success": 0.0,
+            "eval_return": evals.get(i, (math.nan, math.nan))[0],
+            "eval_success": evals.get(i, (math.nan, math.nan))[1],
+        }
+        for i in range(4)
+    ]
+    if final is not None:
+        (folder / "final_eval.json").write_text(json.dumps({"episodes": 4, **final}))
+    return RunSummary(TASKS[0], "ai", 0, folder, rows, final is not None)
+
+
+def test_an_evaluation_sits_at_the_episodes_and_steps_trained_before_it_and_the_final_one_last(
+    tmp_path: Path,
+) -> None:
+    run = _evaluated(tmp_path, {"eval_return": 2.5, "eval_success": 0.6})
+    points = evaluation_points(run)
+    assert points == {
+        "episodes": [1, 3, 4],
+        "env_steps": [30.0, 90.0, 120.0],
+        "eval_return": [0.5, 1.5, 2.5],
+        "eval_success": [0.0, 0.4, 0.6],
+    }
+    assert run.first_eval_success == 3
+    (tmp_path / "unfinished").mkdir()
+    unfinished = _evaluated(tmp_path / "unfinished", None)
+    assert evaluation_points(unfinished)["episodes"] == [1, 3]
+
+
+def test_the_visitation_maps_end_with_the_latest_checkpoint_of_a_run_under_way(tmp_path: Path) -> None:
+    import torch
+
+    from ai_agent.files import plain_values
+
+    (tmp_path / "visits").mkdir()
+    np.save(tmp_path / "visits" / "episode_000002.npy", np.ones((3, 3)))
+    run = RunSummary(TASKS[0], "ai", 0, tmp_path, [], False)
+    assert [e for e, _ in _visit_maps([run])] == [2]
+    (tmp_path / "checkpoint").mkdir()
+    state = plain_values({"episode": 4, "grid": {"counts": np.full((3, 3), 7)}})
+    torch.save(state, tmp_path / "checkpoint" / "runner.pt")
+    maps = _visit_maps([run])
+    assert [e for e, _ in maps] == [2, 5] and maps[-1][1].sum() == 63
+
+
+def test_the_report_shows_the_bench_s_notes_and_each_run_s_segments(tmp_path: Path) -> None:
+    assert _notes_section(tmp_path) == []
+    (tmp_path / "notes.md").write_text("## What it shows\n\nNothing yet.\n")
+    assert _notes_section(tmp_path) == ["## What it shows\n\nNothing yet.", ""]
+    folder = tmp_path / TASKS[0] / "ai" / "seed0"
+    folder.mkdir(parents=True)
+    segments = [
+        {"commit": "aaa", "from_episode": 0, "started": "t0"},
+        {"commit": "bbb", "from_episode": 5, "started": "t1"},
+        {"commit": "ccc", "from_episode": 5, "started": "t2"},
+    ]
+    (folder / "segments.json").write_text(json.dumps(segments))
+    run = RunSummary(TASKS[0], "ai", 0, folder, [{}] * 8, False)
+    table = "\n".join(_segments_section(tmp_path, {(TASKS[0], "ai"): [run]}))
+    where = f"{TASKS[0]}/ai/seed0"
+    assert f"| {where} | 1–5 | aaa | t0 |" in table
+    assert f"| {where} | none kept | bbb | t1 |" in table  # stopped before its first checkpoint
+    assert f"| {where} | 6–8 | ccc | t2 |" in table

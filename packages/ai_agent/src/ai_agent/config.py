@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar
 
 __all__ = [
+    "ANY_VALUE",
     "PRESETS",
     "AgentConfig",
     "ModelConfig",
@@ -22,8 +23,10 @@ __all__ = [
     "PlannerConfig",
     "TrainingConfig",
     "apply_overrides",
+    "changed_settings",
     "describe_keys",
     "field_docs",
+    "flatten",
     "make_config",
 ]
 
@@ -209,7 +212,7 @@ class AgentConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> AgentConfig:
         config = cls()
-        for key, value in _flatten(data).items():
+        for key, value in flatten(data).items():
             _set(config, key, value)
         return config
 
@@ -245,8 +248,9 @@ def _fast() -> AgentConfig:
 PRESETS = {"paper": _paper, "fast": _fast}
 
 
-def make_config(preset: str = "paper", overrides: list[str] | None = None) -> AgentConfig:
-    """A preset's config with ``key=value`` overrides (e.g. ``planner.iterations=6``) applied."""
+def make_config(preset: str = "fast", overrides: list[str] | None = None) -> AgentConfig:
+    """A preset's config with ``key=value`` overrides (e.g. ``planner.iterations=6``) applied; ``fast`` by
+    default, as ``Agent`` and the CLI."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
     config = PRESETS[preset]()
@@ -274,14 +278,53 @@ def _parse(raw: str) -> Any:
         return raw
 
 
-def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dicts as one dict of dotted keys (``{"planner": {"horizon": 30}}`` -> ``{"planner.horizon": 30}``);
+    an empty dict stays a value of its own."""
     out: dict[str, Any] = {}
     for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{prefix}{key}."))
+        if isinstance(value, dict) and value:
+            out.update(flatten(value, f"{prefix}{key}."))
         else:
             out[f"{prefix}{key}"] = value
     return out
+
+
+ANY_VALUE: Any = object()
+"""In ``changed_settings``' ``added_later``: a setting that shaped none of the recorded runs, any value goes."""
+_MISSING: Any = object()
+
+
+def changed_settings(
+    recorded: dict[str, Any],
+    current: dict[str, Any],
+    added_later: dict[str, Any] | None = None,
+    ignored: tuple[str, ...] = (),
+) -> list[tuple[str, Any, Any]]:
+    """The settings that differ between a recorded run (or bench) and the current one: (dotted key, recorded
+    value, current value), sorted by key; a value one side lacks is None.
+
+    Both sides are compared as JSON would write them (flattened). A key the record lacks that ``added_later``
+    names (itself or a section above it) counts as what the recorded run did before the setting existed:
+    that value, or ``ANY_VALUE`` for a section that could not have shaped it. ``ignored`` keys (and the keys
+    under them) never count: what a resume may change, such as the episode budget.
+    """
+    added_later = added_later or {}
+
+    def under(key: str, names: Any) -> Any:
+        return next((names[n] for n in names if key == n or key.startswith(n + ".")), _MISSING)
+
+    theirs, ours = flatten(json.loads(json.dumps(recorded))), flatten(json.loads(json.dumps(current)))
+    ignore = dict.fromkeys(ignored, True)
+    differ = []
+    for key in sorted(set(theirs) | set(ours)):
+        if under(key, ignore) is not _MISSING:
+            continue
+        old = theirs[key] if key in theirs else under(key, added_later)
+        new = ours.get(key, _MISSING)
+        if old is not ANY_VALUE and old != new:
+            differ.append((key, None if old is _MISSING else old, None if new is _MISSING else new))
+    return differ
 
 
 def _set(config: Any, key: str, value: Any) -> None:

@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from ai_agent.agent import Agent
-from ai_agent.config import AgentConfig
+from ai_agent.config import AgentConfig, changed_settings
 from ai_agent.episodes import (
     EVAL_SEED_OFFSET,
     AgentLearner,
@@ -383,13 +383,10 @@ def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> N
         return
     recorded = json.loads(recorded_path.read_text())
     mine = {"run": _jsonable(config), "agent": agent_config.to_dict()}
-    mine = json.loads(json.dumps(mine))  # tuples as the lists they were written as
     # A setting added after the run was recorded counts as what the run did without it.
-    theirs, ours = {**_ADDED_LATER, **_flat(recorded)}, _flat(mine)
-    ignored = {"run.episodes", "run.out"}
-    differ = sorted(k for k in (set(theirs) | set(ours)) - ignored if theirs.get(k) != ours.get(k))
+    differ = changed_settings(recorded, mine, _ADDED_LATER, ignored=("run.episodes", "run.out"))
     if differ:
-        shown = ", ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} now" for k in differ[:6])
+        shown = ", ".join(f"{k}: {old!r} there, {new!r} now" for k, old, new in differ[:6])
         more = f" and {len(differ) - 6} more" if len(differ) > 6 else ""
         raise ValueError(
             f"{out} holds a run with other settings ({shown}{more}); resume it with the same settings "
@@ -398,16 +395,8 @@ def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> N
 
 
 _ADDED_LATER = {"run.eval_episodes": 1}
-
-
-def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict) and value:
-            out.update(_flat(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
+"""Settings added to runs after runs were recorded without them, with what those runs did (one evaluation
+episode): the run loop's table for ``changed_settings``."""
 
 
 def write_metrics(path: Path, rows: list[dict[str, Any]], fields: Sequence[str] = METRIC_FIELDS) -> None:

@@ -179,7 +179,8 @@ class ModelTrainer:
     def fit(
         self, buffer: ReplayBuffer, rng: np.random.Generator, generator: torch.Generator | None
     ) -> dict[str, float]:
-        """Gradient steps after an episode: min(max_steps, steps_per_stored_episode * |buffer|)."""
+        """Gradient steps after an episode: min(max_steps, steps_per_stored_episode * |buffer|); returns their
+        number and mean loss (``gradient_steps``, ``model_loss``)."""
         c, d = self.config, self.dynamics
         steps = min(c.max_steps, c.steps_per_stored_episode * len(buffer))
         device = d.obs_mean.device
@@ -205,6 +206,4 @@ class ModelTrainer:
         return {
             "gradient_steps": float(steps),
             "model_loss": float(np.mean(losses)) if losses else float("nan"),
-            "model_loss_first": losses[0] if losses else float("nan"),
-            "model_loss_last": losses[-1] if losses else float("nan"),
         }

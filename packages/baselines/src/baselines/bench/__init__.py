@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ai_agent.config import ANY_VALUE, changed_settings
 from ai_agent.files import atomic_write_text, hold_folder
 from baselines.bench.executor import available_cores, execute
 from baselines.bench.report import write_report
@@ -24,13 +25,12 @@ __all__ = ["BenchResult", "available_cores", "create_out", "make_jobs", "prepare
 _COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0, "sac-her": 1.3}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
-_ANY = object()
 # The episode budgets: a bench may be re-run with larger ones (its runs go on from their last episode, as
 # SB3's ``learn(reset_num_timesteps=False)`` does), never with smaller ones.
 _BUDGETS = ("episodes", "maze_episodes", "sac_episode_factor")
 # Settings added to the bench after benches were recorded without them, with what those benches did:
 # ``eval_episodes`` (they evaluated one episode), ``sac_her`` (no run of theirs used it: any value).
-_ADDED_LATER: dict[str, Any] = {"eval_episodes": 1, "sac_her": _ANY}
+_ADDED_LATER: dict[str, Any] = {"eval_episodes": 1, "sac_her": ANY_VALUE}
 
 
 @dataclass
@@ -68,35 +68,32 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
     """
     create_out(out)
     recorded = out / "bench.json"
-    # Through JSON, so tuples compare equal to the lists they were written as.
-    mine = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in _SELECTION}
-    if recorded.exists():
-        record = json.loads(recorded.read_text())
-        theirs = {k: v for k, v in {**_ADDED_LATER, **record}.items() if k not in _SELECTION}
-        differ = sorted(k for k in theirs if theirs[k] is not _ANY and mine.get(k) != theirs[k])
-        shorter = [k for k in differ if k in _BUDGETS and isinstance(mine.get(k), int) and mine[k] < theirs[k]]
-        if shorter:
-            shown = ", ".join(f"{k}: {theirs[k]} there, {mine[k]} now" for k in shorter)
-            raise ValueError(
-                f"{str(out)!r} holds a bench that trained longer ({shown}): a run can be extended, not shortened; "
-                "choose another --out for a shorter bench"
-            )
-        raised = {k: mine[k] for k in differ if k in _BUDGETS}
-        differ = [k for k in differ if k not in _BUDGETS]
-        if differ:
-            shown = ", ".join(
-                f"{k}: {theirs[k]!r} there, {mine.get(k)!r} now" if not isinstance(theirs[k], dict) else f"{k} differs"
-                for k in differ
-            )
-            raise ValueError(
-                f"{str(out)!r} holds a bench with other settings ({shown}); "
-                "resume it with the same preset and --set values, or choose another --out"
-            )
-        added = {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in record}
-        if added or raised:
-            atomic_write_text(recorded, json.dumps({**record, **added, **raised}, indent=2, sort_keys=True))
-    else:
-        atomic_write_text(recorded, json.dumps(config.to_dict(), indent=2, sort_keys=True))
+    mine = json.loads(json.dumps(config.to_dict()))  # tuples as the lists they were written as
+    if not recorded.exists():
+        atomic_write_text(recorded, json.dumps(mine, indent=2, sort_keys=True))
+        return
+    record = json.loads(recorded.read_text())
+    differ = changed_settings(record, mine, _ADDED_LATER, ignored=_SELECTION)
+    budgets = [(k, old, new) for k, old, new in differ if k in _BUDGETS and isinstance(old, int)]
+    shorter = [(k, old, new) for k, old, new in budgets if isinstance(new, int) and new < old]
+    if shorter:
+        shown = ", ".join(f"{k}: {old} there, {new} now" for k, old, new in shorter)
+        raise ValueError(
+            f"{str(out)!r} holds a bench that trained longer ({shown}): a run can be extended, not shortened; "
+            "choose another --out for a shorter bench"
+        )
+    others = [(k, old, new) for k, old, new in differ if k not in _BUDGETS]
+    if others:
+        shown = ", ".join(f"{k}: {old!r} there, {new!r} now" for k, old, new in others[:6])
+        more = f" and {len(others) - 6} more" if len(others) > 6 else ""
+        raise ValueError(
+            f"{str(out)!r} holds a bench with other settings ({shown}{more}); "
+            "resume it with the same preset and --set values, or choose another --out"
+        )
+    raised = {k: mine[k] for k, _, _ in budgets}
+    added = {k: v for k, v in mine.items() if k not in record}
+    if added or raised:
+        atomic_write_text(recorded, json.dumps({**record, **added, **raised}, indent=2, sort_keys=True))
 
 
 def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu", until: int | None = None) -> list[Job]:

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ai_agent.files import atomic_write_text
-from ai_agent.loop import read_final_evaluation
+from ai_agent.files import atomic_write_text, load_checkpoint
+from ai_agent.loop import RUN_STATE, find_checkpoint, read_final_evaluation
 from baselines.bench.executor import available_cores
 from baselines.bench.publish import relative_command
 from baselines.config import AGENTS, TASKS
@@ -46,6 +46,14 @@ class RunSummary:
             if row["success"] > 0:
                 return row["episode"] + 1
         return math.nan
+
+    @property
+    def first_eval_success(self) -> float:
+        """Training episodes before the first evaluation in which the ball reached the target (the final
+        evaluation counts, after the last episode); NaN if none did."""
+        points = evaluation_points(self)
+        hits = [e for e, v in zip(points["episodes"], points["eval_success"], strict=True) if v > 0]
+        return hits[0] if hits else math.nan
 
     @property
     def late_success_rate(self) -> float:
@@ -191,8 +199,10 @@ def _curves(
     scale: float = 1.0,
     against_steps: bool = False,
     symlog: bool = False,
+    zone: bool = False,
 ) -> bool:
-    """Mean ± std over seeds of ``key`` against training episodes (or env steps), one panel per task."""
+    """Mean ± std over seeds of ``key`` against training episodes (or env steps), one panel per task;
+    ``zone`` shades the target zone's band of ball heights."""
     import matplotlib.pyplot as plt
 
     tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
@@ -219,6 +229,9 @@ def _curves(
             ax.plot(x, mean, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} seeds)", marker=marker)
             ax.fill_between(x, mean - std, mean + std, color=COLORS[agent], alpha=0.25)
             drawn = True
+        if zone:
+            target = _layout(task).target
+            ax.axhspan(target.y0, target.y1, color="red", alpha=0.12, label="target zone")
         ax.set_title(task)
         ax.set_xlabel("env steps" if against_steps else "training episodes")
         ax.set_ylabel(ylabel)
@@ -233,21 +246,87 @@ def _curves(
     return drawn
 
 
+def evaluation_points(run: RunSummary) -> dict[str, list[float]]:
+    """Every evaluation of a run: the training episodes and env steps before it, its mean return and success
+    rate; the evaluation after the last episode (``final_eval.json``) last, when the run has one."""
+    points: dict[str, list[float]] = {"episodes": [], "env_steps": [], "eval_return": [], "eval_success": []}
+    steps_before = 0.0
+    for row in run.rows:
+        if not math.isnan(row["eval_return"]):  # it ran before this row's episode was trained
+            points["episodes"].append(row["episode"])
+            points["env_steps"].append(steps_before)
+            points["eval_return"].append(row["eval_return"])
+            points["eval_success"].append(row["eval_success"])
+        steps_before = row["env_steps"]
+    final = run.final_evaluation
+    if final is not None:
+        points["episodes"].append(len(run.rows))
+        points["env_steps"].append(steps_before)
+        points["eval_return"].append(final["eval_return"])
+        points["eval_success"].append(final["eval_success"])
+    return points
+
+
+def _evaluation_figure(runs: Runs, path: Path) -> bool:
+    """The paper's Fig. 3: evaluation return and success rate against training episodes and env steps, the
+    mean over seeds with its 95 % Student-t interval (from 2 seeds on), every agent in each panel, a row per
+    task. Seeds are compared at the evaluations they all have."""
+    import matplotlib.pyplot as plt
+
+    tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
+    panels = [(key, axis) for key in ("eval_return", "eval_success") for axis in ("episodes", "env_steps")]
+    fig, axes = plt.subplots(len(tasks), 4, figsize=(20, 4 * len(tasks)), squeeze=False)
+    drawn = False
+    for row_axes, task in zip(axes, tasks, strict=True):
+        for agent in AGENTS:
+            group = runs.get((task, agent))
+            if not group:
+                continue
+            seeds = [evaluation_points(r) for r in group]
+            common = sorted(set.intersection(*(set(p["episodes"]) for p in seeds)))
+            if not common:
+                continue
+            drawn = True
+            for ax, (key, axis) in zip(row_axes, panels, strict=True):
+                at = [[p[key][p["episodes"].index(e)] for e in common] for p in seeds]
+                x = np.mean([[p[axis][p["episodes"].index(e)] for e in common] for p in seeds], axis=0)
+                values = np.array(at)
+                mean = values.mean(axis=0)
+                label = f"{LABELS[agent]} ({len(group)} seed{'s' if len(group) > 1 else ''})"
+                ax.plot(x, mean, color=COLORS[agent], label=label, marker="." if len(x) <= 60 else None)
+                if len(group) > 1:
+                    bands = np.array([confidence_interval(list(values[:, i])) for i in range(len(common))])
+                    ax.fill_between(x, bands[:, 0], bands[:, 1], color=COLORS[agent], alpha=0.2)
+        for ax, (key, axis) in zip(row_axes, panels, strict=True):
+            ax.set_title(f"{task}: {'return' if key == 'eval_return' else 'success rate'}", fontsize=10)
+            ax.set_xlabel("training episodes" if axis == "episodes" else "env steps")
+            ax.set_ylabel("evaluation return" if key == "eval_return" else "evaluation success rate")
+            if key == "eval_success":
+                ax.set_ylim(-0.05, 1.05)
+            ax.grid(True, alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return drawn
+
+
 def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: Path | None = None) -> str:
     """Per seed: the first successful episode, and coverage and highest ball at fixed episode counts."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
     marks = [m for m in (40, 100, 200, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
     header = (
-        "| agent | seed | episodes | first success | successes | "
+        "| agent | seed | episodes | first success | first eval success | successes | "
         + " | ".join(f"coverage / highest at {m} (% / m)" for m in marks)
-        + " | files |\n|---|---|---|---|---|"
+        + " | files |\n|---|---|---|---|---|---|"
         + "---|" * (len(marks) + 1)
         + "\n"
     )
     lines = []
     for agent in AGENTS:
         for run in runs.get((task, agent), []):
-            first = run.first_success
+            first, first_eval = run.first_success, run.first_eval_success
             cells = [
                 f"{100 * run.rows[m - 1]['coverage']:.1f} / {run.rows[m - 1]['max_height']:+.3f}"
                 if m <= len(run.rows)
@@ -260,6 +339,8 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
             lines.append(
                 f"| {LABELS[agent]} | {run.seed} | {len(run.rows)} | "
                 + ("never" if math.isnan(first) else f"{first:.0f}")
+                + " | "
+                + ("never" if math.isnan(first_eval) else f"after {first_eval:.0f}")
                 + f" | {successes} | "
                 + " | ".join(cells)
                 + f" | {files} |"
@@ -267,8 +348,8 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
     return header + "\n".join(lines) + "\n"
 
 
-def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[float, float], tuple[float, float]]]:
-    """The task's holes (white) and target zone (red) as rectangles in grid-cell coordinates."""
+def _layout(task: str) -> Any:
+    """The task's ``tilted_envs.TableLayout`` (holes, target zone, accessible area)."""
     import gymnasium as gym
 
     import tilted_envs  # noqa: F401
@@ -276,6 +357,12 @@ def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[f
     env = gym.make(task)
     layout = getattr(env.unwrapped, "layout")  # noqa: B009  (a TiltedPushingEnv: Env does not declare it)
     env.close()
+    return layout
+
+
+def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[float, float], tuple[float, float]]]:
+    """The task's holes (white) and target zone (red) as rectangles in grid-cell coordinates."""
+    layout = _layout(task)
     hx, hy = layout.accessible_half_extents
 
     def cell(x: float, y: float) -> tuple[float, float]:
@@ -290,29 +377,22 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
 
-    rows = []
-    for agent in AGENTS:
-        group = runs.get((task, agent))
-        if group:
-            files = sorted((group[0].folder / "visits").glob("episode_*.npy"))
-            files = [f for f in files if ".tmp" not in f.name]
-            if files:
-                rows.append((agent, files))
+    rows = [(agent, maps) for agent in AGENTS if (maps := _visit_maps(runs.get((task, agent), [])))]
     if not rows:
         return False
-    cols = max(len(files) for _, files in rows)
-    cells = np.load(rows[0][1][0]).shape[0]
+    cols = max(len(maps) for _, maps in rows)
+    cells = rows[0][1][0][1].shape[0]
     rects, cell = _outlines(task, cells)
-    fig, axes = plt.subplots(len(rows), cols, figsize=(2.2 * cols, 2.6 * len(rows)), squeeze=False)
-    for r, (agent, files) in enumerate(rows):
+    fig, axes = plt.subplots(len(rows), cols, figsize=(max(2.2 * cols, 5.0), 2.6 * len(rows)), squeeze=False)
+    for r, (agent, maps) in enumerate(rows):
         for c in range(cols):
             ax = axes[r][c]
             ax.set_xticks([])
             ax.set_yticks([])
-            if c >= len(files):
+            if c >= len(maps):
                 ax.axis("off")
                 continue
-            counts = np.load(files[c]).astype(float)
+            episode, counts = maps[c]
             # Row 0 of the grid is the bottom of the table: origin="lower" puts uphill at the top.
             image = ax.imshow(
                 np.where(counts > 0, counts, np.nan),
@@ -325,7 +405,7 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
             for rect, color in rects:
                 (x0, y0), (x1, y1) = cell(rect.x0, rect.y0), cell(rect.x1, rect.y1)
                 ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor=color, lw=0.8))
-            ax.set_title(f"episode {int(files[c].stem.split('_')[1])}", fontsize=8)
+            ax.set_title(f"episode {episode}", fontsize=8)
             bar = fig.colorbar(image, ax=ax, fraction=0.046, pad=0.02)
             bar.ax.tick_params(labelsize=6)
             if c == 0:
@@ -338,6 +418,26 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
+
+
+def _visit_maps(group: list[RunSummary]) -> list[tuple[int, np.ndarray]]:
+    """Seed 0's cumulative visitation counts at its saved snapshots, then at its latest checkpoint when that
+    is later than the last snapshot (a run under way): (episodes, counts) pairs, oldest first."""
+    if not group:
+        return []
+    folder = group[0].folder
+    maps = [
+        (int(f.stem.split("_")[1]), np.load(f).astype(float))
+        for f in sorted((folder / "visits").glob("episode_*.npy"))
+        if ".tmp" not in f.name
+    ]
+    checkpoint = find_checkpoint(folder)
+    if checkpoint is not None:
+        state = load_checkpoint(checkpoint / RUN_STATE, "a run's")
+        episodes = int(state["episode"]) + 1
+        if "grid" in state and (not maps or episodes > maps[-1][0]):
+            maps.append((episodes, np.asarray(state["grid"]["counts"], dtype=float)))
+    return maps
 
 
 def identical_across_tasks(runs: dict[tuple[str, str], list[RunSummary]]) -> list[str]:
@@ -407,6 +507,7 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
     figures = bench / "figures"
     figures.mkdir(exist_ok=True)
     lines = _header(bench, title, command)
+    lines += _notes_section(bench)
     lines += _identical_note(runs)
     if not runs:
         lines.append("No run has written any metrics yet.")
@@ -455,6 +556,16 @@ def _header(bench: Path, title: str, command: str) -> list[str]:
     return [*lines, "", _READING, ""]
 
 
+NOTES = "notes.md"
+"""A bench folder's own text (what its results show, written by whoever ran it), put under the header."""
+
+
+def _notes_section(bench: Path) -> list[str]:
+    """The bench folder's ``notes.md`` verbatim, under its own headings; empty without one."""
+    path = bench / NOTES
+    return [path.read_text().rstrip(), ""] if path.exists() else []
+
+
 def _identical_note(runs: Runs) -> list[str]:
     """A note for each agent whose runs came out identical on both tasks (so that no one takes it for a bug)."""
     lines: list[str] = []
@@ -478,13 +589,18 @@ def _task_tables(bench: Path, runs: Runs) -> list[str]:
 
 def _curve_section(runs: Runs, figures: Path) -> list[str]:
     """The learning curves (evaluation return, coverage, highest ball, training return), drawn and linked."""
-    _curves(runs, "eval_return", "evaluation return", figures / "eval_return.png")
+    _evaluation_figure(runs, figures / "evaluation.png")
     _curves(runs, "coverage", "coverage of the table (%)", figures / "coverage.png", scale=100.0)
     _curves(runs, "coverage", "coverage (%)", figures / "coverage_steps.png", scale=100.0, against_steps=True)
-    _curves(runs, "max_height", "highest ball y so far (m)", figures / "max_height.png")
-    _curves(runs, "max_height", "highest ball y (m)", figures / "max_height_steps.png", against_steps=True)
+    _curves(runs, "max_height", "highest ball y so far (m)", figures / "max_height.png", zone=True)
+    _curves(runs, "max_height", "highest ball y (m)", figures / "max_height_steps.png", against_steps=True, zone=True)
     _curves(runs, "return", "training return", figures / "train_return.png")
-    lines = ["## Curves", "", "![evaluation return](figures/eval_return.png)", ""]
+    lines = ["## Curves", "", "Evaluation return and success rate (the information term off, the deterministic SAC "]
+    lines[-1] += "policy) against training episodes and env steps: the mean over seeds and its 95 % Student-t "
+    lines[-1] += "interval, at the evaluations every seed has (the last point, where a run has finished, is the "
+    lines[-1] += "evaluation after its last episode). The other curves: mean ± std over seeds; the red band is "
+    lines[-1] += "the target zone's heights."
+    lines += ["", "![evaluation return and success](figures/evaluation.png)", ""]
     lines += ["![coverage](figures/coverage.png)", "", "![coverage over env steps](figures/coverage_steps.png)", ""]
     lines += ["![highest ball](figures/max_height.png)", ""]
     lines += ["![highest ball over env steps](figures/max_height_steps.png)", ""]
