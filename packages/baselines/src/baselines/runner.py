@@ -21,6 +21,7 @@ metres (from its MPC trainer), progress files, the GIF and the done marker.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import subprocess
@@ -230,9 +231,12 @@ def read_segments(folder: str | Path) -> list[dict[str, Any]]:
     return data
 
 
+@functools.cache
 def code_commit() -> str:
     """The git commit of the code that runs (``-dirty`` when the packages' tracked files have local changes),
-    or ``unknown`` outside a git checkout. Changes elsewhere (a bench's results/ folder) do not count."""
+    or ``unknown`` outside a git checkout. Changes elsewhere (a bench's results/ folder) do not count.
+
+    Asked once per process: a worker keeps the code it imported, so a later commit on disk is not its code."""
     here = Path(__file__).resolve().parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
