@@ -24,6 +24,7 @@ __all__ = [
     "TrainingConfig",
     "apply_overrides",
     "changed_settings",
+    "describe_changes",
     "describe_keys",
     "field_docs",
     "flatten",
@@ -325,6 +326,12 @@ def changed_settings(
         if old is not ANY_VALUE and old != new:
             differ.append((key, None if old is _MISSING else old, None if new is _MISSING else new))
     return differ
+
+
+def describe_changes(differ: list[tuple[str, Any, Any]], most: int = 6) -> str:
+    """``changed_settings``' differences as the text of an error: ``key: old there, new now``, the first ``most``."""
+    shown = ", ".join(f"{k}: {old!r} there, {new!r} now" for k, old, new in differ[:most])
+    return shown + (f" and {len(differ) - most} more" if len(differ) > most else "")
 
 
 def _set(config: Any, key: str, value: Any) -> None:

@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from ai_agent.agent import Agent
-from ai_agent.config import AgentConfig, changed_settings
+from ai_agent.config import AgentConfig, changed_settings, describe_changes
 from ai_agent.episodes import (
     EVAL_SEED_OFFSET,
     AgentLearner,
@@ -386,10 +386,8 @@ def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> N
     # A setting added after the run was recorded counts as what the run did without it.
     differ = changed_settings(recorded, mine, _ADDED_LATER, ignored=("run.episodes", "run.out"))
     if differ:
-        shown = ", ".join(f"{k}: {old!r} there, {new!r} now" for k, old, new in differ[:6])
-        more = f" and {len(differ) - 6} more" if len(differ) > 6 else ""
         raise ValueError(
-            f"{out} holds a run with other settings ({shown}{more}); resume it with the same settings "
+            f"{out} holds a run with other settings ({describe_changes(differ)}); resume it with the same settings "
             "or choose another --out"
         )
 

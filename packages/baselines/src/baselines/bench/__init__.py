@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ai_agent.config import ANY_VALUE, changed_settings
+from ai_agent.config import ANY_VALUE, changed_settings, describe_changes
 from ai_agent.files import atomic_write_text, hold_folder
 from baselines.bench.executor import available_cores, execute
 from baselines.bench.report import write_report
@@ -84,10 +84,8 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
         )
     others = [(k, old, new) for k, old, new in differ if k not in _BUDGETS]
     if others:
-        shown = ", ".join(f"{k}: {old!r} there, {new!r} now" for k, old, new in others[:6])
-        more = f" and {len(others) - 6} more" if len(others) > 6 else ""
         raise ValueError(
-            f"{str(out)!r} holds a bench with other settings ({shown}{more}); "
+            f"{str(out)!r} holds a bench with other settings ({describe_changes(others)}); "
             "resume it with the same preset and --set values, or choose another --out"
         )
     raised = {k: mine[k] for k, _, _ in budgets}

@@ -237,13 +237,23 @@ def _curves(
         ax.set_ylabel(ylabel)
         if symlog:
             ax.set_yscale("symlog")
-        ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best", fontsize=8)
+        _grid_and_legend(ax)
+    _save(fig, path)
+    return drawn
+
+
+def _grid_and_legend(ax: Any) -> None:
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
+
+
+def _save(fig: Any, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return drawn
 
 
 def evaluation_points(run: RunSummary) -> dict[str, list[float]]:
@@ -303,12 +313,8 @@ def _evaluation_figure(runs: Runs, path: Path) -> bool:
             ax.set_ylabel("evaluation return" if key == "eval_return" else "evaluation success rate")
             if key == "eval_success":
                 ax.set_ylim(-0.05, 1.05)
-            ax.grid(True, alpha=0.3)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+            _grid_and_legend(ax)
+    _save(fig, path)
     return drawn
 
 
@@ -414,9 +420,7 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
         f"{task}: cumulative ball visitation, seed 0\n(log counts; uphill at the top; target red, holes white)",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return True
 
 
