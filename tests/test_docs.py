@@ -22,7 +22,9 @@ import pytest
 from .links import LINK, broken_links
 
 ROOT = Path(__file__).resolve().parents[1]
-MARKDOWN = sorted([ROOT / "README.md", *ROOT.glob("packages/*/README.md"), *(ROOT / "docs").rglob("*.md")])
+# The README, the packages' READMEs, docs/, and the reports of the benches kept under results/.
+DOCS = [*ROOT.glob("packages/*/README.md"), *(ROOT / "docs").rglob("*.md"), *ROOT.glob("results/*/*.md")]
+MARKDOWN = sorted([ROOT / "README.md", *DOCS])
 
 
 @pytest.mark.parametrize("markdown", MARKDOWN, ids=lambda p: str(p.relative_to(ROOT)))

@@ -95,7 +95,7 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
     for task in TASKS:
         for agent in AGENTS:
             where = f"{task}/{agent}/seed0"
-            assert f"[metrics]({where}/metrics.csv) · [tensorboard]({where}/tensorboard)" in report
+            assert f"| [metrics]({where}/metrics.csv) |" in report
     assert "95 % Student-t interval" in report and "σ = 0.001" in report
     figures = ["evaluation", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
     figures += ["information_gain_first", "saturated_fraction", "value_spread", "model_error_horizon_m"]

@@ -77,6 +77,5 @@ def publish(bench: Path, dest: Path) -> Path:
         return "" if image else text
 
     text = _LINK.sub(keep_or_unlink, report.read_text())
-    text = text.replace(" · tensorboard", "")  # the files cell reads "[metrics](...) · tensorboard" otherwise
     atomic_write_text(report, text)
     return report

@@ -341,7 +341,7 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
             ]
             successes = int(sum(r["success"] > 0 for r in run.rows))
             where = run.folder.relative_to(bench) if bench is not None else run.folder
-            files = f"[metrics]({where}/metrics.csv) · [tensorboard]({where}/tensorboard)"
+            files = f"[metrics]({where}/metrics.csv)"  # TensorBoard's logs are beside it, not kept in git
             lines.append(
                 f"| {LABELS[agent]} | {run.seed} | {len(run.rows)} | "
                 + ("never" if math.isnan(first) else f"{first:.0f}")
@@ -539,6 +539,7 @@ _READING = (
     "From 3 seeds on, [brackets] give the 95 % Student-t interval of the mean over seeds (rliable's "
     "bootstrap intervals and IQM, Agarwal et al. 2021, aggregate over many runs and tasks; with 2-3 seeds "
     "per task a bootstrap over seeds only resamples those few values, so the plain t interval is stated). "
+    "Every run's TensorBoard logs are in its `tensorboard/` folder (`tensorboard --logdir` the bench folder). "
     "*model_loss* in the metrics is of order 10^6-10^7 because the members' predictive std is fixed at "
     "σ = 0.001 (normalized units): an error of 0.01 costs 50 nats per dimension."
 )
