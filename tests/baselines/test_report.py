@@ -122,3 +122,11 @@ def test_the_report_shows_the_bench_s_notes_and_each_run_s_segments(tmp_path: Pa
     assert f"| {where} | 1–5 | aaa | t0 |" in table
     assert f"| {where} | none kept | bbb | t1 |" in table  # stopped before its first checkpoint
     assert f"| {where} | 6–8 | ccc | t2 |" in table
+
+
+def test_a_resume_from_an_older_state_replaces_the_segments_it_supersedes(tmp_path: Path) -> None:
+    from baselines.runner import _add_segment, read_segments
+
+    for start in (0, 5, 10, 5):  # the state of the segment at 10 was lost: the run resumed from 5 again
+        _add_segment(tmp_path, start)
+    assert [s["from_episode"] for s in read_segments(tmp_path)] == [0, 5]

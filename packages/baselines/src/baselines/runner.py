@@ -64,7 +64,8 @@ MPC agents' held-out ball error in metres (NaN for SAC)."""
 SEGMENTS = "segments.json"
 """The run's segments: every start or resume appends the commit of the code and the episode it starts at,
 so a run that spans machines says which code trained which episodes (segment k trained the episodes from
-its ``from_episode`` to the next segment's)."""
+its ``from_episode`` to the next segment's). A resume from an older state than a recorded segment's start
+(the state that segment trained was lost with its machine) replaces that segment."""
 
 
 @dataclass
@@ -211,7 +212,9 @@ def _episodes_done(folder: Path) -> int:
 
 
 def _add_segment(folder: Path, start: int) -> None:
-    segments = read_segments(folder)
+    # A segment that began at or after this start trained episodes whose state was lost (its machine
+    # stopped before they were kept): what this segment trains replaces them.
+    segments = [segment for segment in read_segments(folder) if segment["from_episode"] < start]
     segments.append(
         {
             "commit": code_commit(),
