@@ -93,3 +93,26 @@ def test_recorded_commands_are_relative_to_the_repository() -> None:
     assert relative_command("python -m baselines.bench --out=/home/me/repo/runs/a", root).endswith("--out=runs/a")
     elsewhere = "python -m baselines.bench --out /scratch/runs/a"
     assert relative_command(elsewhere, root) == elsewhere
+
+
+def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Path) -> None:
+    import json
+
+    from baselines.bench.executor import _Progress
+
+    jobs = make_jobs(make_bench_config("smoke", ["episodes=10"]), tmp_path, threads=1, until=4)
+    assert {(j.agent, j.stop) for j in jobs if j.task == "TiltedPushing-v0"} == {
+        ("ai", 4),
+        ("non-intrinsic", 4),
+        ("sac", 8),  # the smoke preset's SAC factor 2
+        ("sac-her", 8),
+    }
+    ai, sac = (next(j for j in jobs if j.agent == a and j.task == "TiltedPushing-v0") for a in ("ai", "sac"))
+    Path(ai.folder).mkdir(parents=True)
+    Path(sac.folder).mkdir(parents=True)
+    (Path(ai.folder) / "progress.json").write_text(json.dumps({"status": "running", "episode": 2, "episodes": 10}))
+    (Path(sac.folder) / "progress.json").write_text(json.dumps({"status": "paused", "episode": 8, "episodes": 20}))
+    bar = _Progress(jobs, enabled=True)
+    # Half of ai's way to its pause, and the paused SAC run (a run counts as done once its result is back).
+    assert bar.bar.initial == pytest.approx(0.5 * ai.cost + 0.99 * sac.cost)
+    bar.close()

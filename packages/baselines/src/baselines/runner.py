@@ -88,6 +88,9 @@ class Job:
     times as many), short of its budget: it checkpoints
     there and a later bench goes on from it. Not a setting of the bench: the run is the same as one that
     never paused (its budget, evaluations and snapshots stay the full run's). None: run to the budget."""
+    stop: int = 0
+    """The training episodes this bench takes the run to: its budget, or where ``until`` pauses it (0:
+    unknown, the progress file's budget); weighs the progress bar."""
 
     @property
     def name(self) -> str:
@@ -138,7 +141,9 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     (folder / "error.txt").unlink(missing_ok=True)
     start = _episodes_done(folder)
     if stop < episodes and start >= stop:  # paused here before: nothing to do until the bench goes further
-        _write_json(folder / "progress.json", {"status": "paused", "episode": start, "episodes": episodes})
+        _write_json(
+            folder / "progress.json", {"status": "paused", "episode": start, "episodes": episodes, "until": stop}
+        )
         return {"status": "paused", "episodes": start, "wall_s": 0.0}
     _add_segment(folder, start)
 
@@ -184,7 +189,9 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     )
     if stop < episodes:
         trainer.close()
-        _write_json(folder / "progress.json", {"status": "paused", "episode": stop, "episodes": episodes})
+        _write_json(
+            folder / "progress.json", {"status": "paused", "episode": stop, "episodes": episodes, "until": stop}
+        )
         return {"status": "paused", "episodes": stop, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     if job.agent in SAC_AGENTS:

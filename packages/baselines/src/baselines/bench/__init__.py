@@ -109,8 +109,9 @@ def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu",
             threads=threads,
             device=device,
             record_gif=config.gif and seed == 0,
-            cost=_COST[agent] * min(config.episodes_for(task, agent), config.episodes_for(task, agent, until)),
+            cost=_COST[agent] * _stop(config, task, agent, until),
             until=until,
+            stop=_stop(config, task, agent, until),
         )
         for task in config.tasks
         for agent in config.agents
@@ -118,6 +119,12 @@ def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu",
     ]
     # Longest first, so the pool does not end with one long job running alone.
     return sorted(jobs, key=lambda j: -j.cost)
+
+
+def _stop(config: BenchConfig, task: str, agent: str, until: int | None) -> int:
+    """The episodes a bench trains a run to: its budget, or fewer where ``until`` pauses it."""
+    budget = config.episodes_for(task, agent)
+    return budget if until is None else min(budget, config.episodes_for(task, agent, until))
 
 
 def run_bench(

@@ -39,20 +39,25 @@ def _fraction(job: Job) -> tuple[float, str]:
         data = json.loads(path.read_text())
     except (OSError, ValueError):
         return 0.0, ""
-    if data.get("status") == "finished":
+    status = data.get("status")
+    if status == "finished":
         return 1.0, ""
-    if data.get("status") != "running":
+    if status not in ("running", "paused"):
         return 0.0, ""
-    # A run paused by --until is weighted up to its pause (Job.cost), so its fraction is of that too.
+    # A run is weighted up to where this bench takes it (Job.cost: its budget, or --until), so its
+    # fraction is of that too.
     episode, episodes = data.get("episode", 0), max(1, data.get("episodes", 1))
+    fraction = min(1.0, episode / max(1, job.stop or episodes))
     line = f"{job.agent}@{job.task.split('-')[0]}#{job.seed} {episode}/{episodes}"
-    return episode / max(1, data.get("until", episodes)), line
+    return fraction, line if status == "running" else ""
 
 
 class _Progress:
     """One bar over all runs, weighted by each run's expected cost so the ETA means something.
 
-    A run's weight is its ``Job.cost``; a running run contributes its share of episodes done.
+    A run's weight is its ``Job.cost``; a running run contributes its share of episodes done. What a resumed
+    bench had done before it started is the bar's ``initial``, so that its rate and ETA count only the
+    work of this bench.
     """
 
     def __init__(self, jobs: list[Job], enabled: bool) -> None:
@@ -61,6 +66,7 @@ class _Progress:
         self.weight = {job.name: max(job.cost, 1e-9) for job in jobs}
         self.bar = tqdm(
             total=sum(self.weight.values()),
+            initial=self._done(),
             desc="bench",
             disable=not enabled,
             dynamic_ncols=True,
@@ -68,6 +74,9 @@ class _Progress:
             bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}] {postfix}",
             file=sys.stderr,
         )
+
+    def _done(self) -> float:
+        return sum(min(_fraction(job)[0], 0.99) * self.weight[job.name] for job in self.jobs)
 
     def update(self) -> None:
         n, lines = 0.0, []
