@@ -235,7 +235,8 @@ def _curves(
         ax.set_title(task)
         ax.set_xlabel("env steps" if against_steps else "training episodes")
         ax.set_ylabel(ylabel)
-        if symlog:
+        low, high = ax.get_ylim()
+        if symlog and not (0 < low and high < 10 * low):  # within one decade a log axis would show no tick
             ax.set_yscale("symlog")
         _grid_and_legend(ax)
     _save(fig, path)
