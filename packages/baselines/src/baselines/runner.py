@@ -83,14 +83,9 @@ class Job:
     record_gif: bool = False
     cost: float = 1.0
     """Expected cost relative to other jobs (orders the queue, weights the progress bar)."""
-    until: int | None = None
-    """Pause the run after this many MPC-agent episodes (``--until``; SAC's runs at ``sac_episode_factor``
-    times as many), short of its budget: it checkpoints
-    there and a later bench goes on from it. Not a setting of the bench: the run is the same as one that
-    never paused (its budget, evaluations and snapshots stay the full run's). None: run to the budget."""
     stop: int = 0
-    """The training episodes this bench takes the run to: its budget, or where ``until`` pauses it (0:
-    unknown, the progress file's budget); weighs the progress bar."""
+    """Train the run to this many episodes this time (``--until``: short of its budget, where it pauses with
+    a checkpoint and a later bench goes on, the run the same as one that never paused); 0: its budget."""
 
     @property
     def name(self) -> str:
@@ -100,7 +95,7 @@ class Job:
 def run_job(job: Job) -> dict[str, Any]:
     """Run (or resume, or skip if finished) one job.
 
-    A run stopped at ``job.until`` before its budget comes back ``paused`` (no ``done.json``: a re-run goes
+    A run stopped at ``job.stop`` before its budget comes back ``paused`` (no ``done.json``: a re-run goes
     on). A failure of the run (any ``Exception``) comes back as a ``failed`` result with its traceback, also
     written to ``error.txt``; an interrupt (``KeyboardInterrupt``) or an exit (``SystemExit``) is not a
     failure of the job and passes through, so that Ctrl-C and ``sys.exit`` stop the bench.
@@ -136,7 +131,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     torch.set_num_threads(max(1, job.threads))
     config = BenchConfig.from_dict(job.config)
     episodes = config.episodes_for(job.task, job.agent)
-    stop = episodes if job.until is None else min(episodes, config.episodes_for(job.task, job.agent, job.until))
+    stop = min(episodes, job.stop) if job.stop else episodes
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "error.txt").unlink(missing_ok=True)
     start = _episodes_done(folder)

@@ -96,7 +96,7 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
 
 def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu", until: int | None = None) -> list[Job]:
     """Every (task, agent, seed) of ``config`` as a job in ``out``, the most expensive first; ``until``
-    pauses them after that many (MPC-agent) episodes (``Job.until``)."""
+    pauses them after that many (MPC-agent) episodes (``Job.stop``)."""
     if until is not None and until < 1:
         raise ValueError(f"until must be >= 1 (episodes to train before pausing), got {until}")
     jobs = [
@@ -110,7 +110,6 @@ def make_jobs(config: BenchConfig, out: Path, threads: int, device: str = "cpu",
             device=device,
             record_gif=config.gif and seed == 0,
             cost=_COST[agent] * _stop(config, task, agent, until),
-            until=until,
             stop=_stop(config, task, agent, until),
         )
         for task in config.tasks
