@@ -12,6 +12,7 @@ import pytest
 
 from baselines.bench.report import (
     RunSummary,
+    _first_success,
     _notes_section,
     _segments_section,
     _stat,
@@ -36,6 +37,16 @@ def test_table_cells_use_ddof_1_and_show_the_interval_from_three_seeds() -> None
     assert _stat([1.0, 3.0], ".2f") == "2.00 ± 1.41"
     assert _stat([1.0, 2.0, 3.0], ".1f") == "2.0 ± 1.0 [-0.5, 4.5]"
     assert _stat([math.nan], ".1f") == "—"
+
+
+def test_first_success_names_the_episodes_of_seeds_that_never_succeeded() -> None:
+    def seed(episodes: int, success_at: int | None = None) -> RunSummary:
+        rows = [{"episode": float(i), "success": float(i == success_at)} for i in range(episodes)]
+        return RunSummary(TASKS[0], "ai", 0, Path("."), rows, False)
+
+    assert _first_success([seed(500), seed(220)]) == "never in 220–500 (0/2)"
+    assert _first_success([seed(40), seed(40)]) == "never in 40 (0/2)"
+    assert _first_success([seed(40, success_at=9), seed(40)]) == "10 (1/2)"
 
 
 def _run(task: str, agent: str, returns: list[float], wall: float) -> RunSummary:

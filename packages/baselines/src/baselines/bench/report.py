@@ -148,7 +148,10 @@ def _first_success(runs: list[RunSummary]) -> str:
     values = [r.first_success for r in runs]
     reached = [v for v in values if not math.isnan(v)]
     if not reached:
-        return f"never in {max(len(r.rows) for r in runs)} (0/{len(runs)})"
+        # Seeds of a run under way may have trained different numbers of episodes: name the range.
+        lengths = sorted({len(r.rows) for r in runs})
+        span = f"{lengths[0]}–{lengths[-1]}" if len(lengths) > 1 else f"{lengths[0]}"
+        return f"never in {span} (0/{len(runs)})"
     return f"{_stat(reached, '.0f')} ({len(reached)}/{len(runs)})"
 
 
