@@ -110,3 +110,37 @@ def test_the_8_bit_cache_quarters_the_cache_in_a_checkpoint(tmp_path: Path) -> N
         cache = agent.state_dict()["cache"]
         sizes[dtype] = sum(t.numel() * t.element_size() for t in (cache["means"], cache["stds"]))
     assert sizes["uint8"] * 4 == sizes["float32"]
+
+
+@pytest.mark.parametrize("replay_episodes", [0, 2])
+def test_a_published_agent_evaluates_as_the_full_one_and_refuses_to_train(tmp_path: Path, replay_episodes: int) -> None:
+    env = gym.make(ENV_ID)
+    config = small_config(intrinsic=True)
+    config.planner.replay_episodes = replay_episodes  # evaluations replay the best stored episodes
+    agent = Agent(env.observation_space, env.action_space, config)
+    for episode in range(4):
+        run_episode(env, agent, episode)
+    agent.save(tmp_path / "agent.pt")
+    agent.save_policy(tmp_path / "policy.pt")
+    full, published = Agent.load(tmp_path / "agent.pt"), Agent.load(tmp_path / "policy.pt")
+    assert published.policy_only and not full.policy_only
+    # What only training needs is not in the file: the optimizer, the training generators, the buffer
+    # (but the episodes that evaluations replay).
+    state = torch.load(tmp_path / "policy.pt", weights_only=True)
+    assert not {"optimizer", "torch_rng", "diagnostics_rng", "numpy_rng"} & set(state)
+    assert len(published.buffer) == min(replay_episodes, 4)
+    assert (tmp_path / "policy.pt").stat().st_size < (tmp_path / "agent.pt").stat().st_size
+    for seed in (20, 21):  # evaluation episodes, step for step: the same returns and the same last plan
+        a, b = (run_episode(env, x, seed, evaluation=True) for x in (full, published))
+        assert a[:3] == b[:3]
+        assert full.last_plan is not None and published.last_plan is not None
+        torch.testing.assert_close(full.last_plan, published.last_plan, rtol=0, atol=0)
+    observation = env.reset(seed=0)[0]
+    assert published.predict(observation)[0].shape == env.action_space.shape
+    for call in (
+        lambda: published.act(observation),
+        lambda: published.observe(observation, env.action_space.sample(), 0.0, observation),
+        lambda: published.end_episode(),
+    ):
+        with pytest.raises(ValueError, match=r"loaded from a published agent .* evaluates only"):
+            call()

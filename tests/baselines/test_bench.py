@@ -250,6 +250,7 @@ def test_every_run_of_the_bench_evaluates_over_seeded_episodes(
         result = subprocess.run([*cmd, "--size", "64"], capture_output=True, text=True, env=env, timeout=300)
         assert result.returncode == 0, result.stderr[-3000:]
         assert "over 2 episodes (seeds 3000000..3000001)" in result.stdout and "success 0.00" in result.stdout
+        assert "evaluate: 100%" in result.stderr and "2/2" in result.stderr  # the progress bar over the episodes
         assert gif.read_bytes()[:6] == b"GIF89a"
     # The same seeds give the same episodes: SAC's deterministic policy twice gives the same return.
     sac = [sys.executable, "-m", "baselines.evaluate", str(out / "TiltedPushing-v0" / "sac" / "seed0")]

@@ -53,7 +53,16 @@ def _git(*args: str, cwd: Path) -> str:
     return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True, env=env).stdout
 
 
-def test_a_bench_under_results_resumes_from_a_fresh_clone_to_the_straight_run_s_metrics(tmp_path: Path) -> None:
+def _untrack_ignored(repo: Path) -> None:
+    """What a state commit does after runs finished: their checkpoints, now ignored, leave the tree."""
+    ignored = _git("ls-files", "-ci", "--exclude-standard", cwd=repo).split()
+    if ignored:
+        _git("rm", "-q", "--cached", *ignored, cwd=repo)
+
+
+def test_a_bench_under_results_resumes_from_a_fresh_clone_and_publishes_its_finished_agents(tmp_path: Path) -> None:
+    from baselines.evaluate import evaluate_run
+
     straight = tmp_path / "straight"
     _bench(straight, "--set", "episodes=4")
 
@@ -61,14 +70,13 @@ def test_a_bench_under_results_resumes_from_a_fresh_clone_to_the_straight_run_s_
     repo.mkdir()
     shutil.copy(ROOT / ".gitignore", repo / ".gitignore")  # the project's rules decide what is kept
     _git("init", "-q", cwd=repo)
-    _bench(repo / "results" / "long", "--set", "episodes=2")
+    _bench(repo / "results" / "long", "--set", "episodes=4", "--until", "2")
     _git("add", "-A", cwd=repo)
     _git("commit", "-qm", "state", cwd=repo)
     tracked = _git("ls-files", cwd=repo).split()
-    assert "results/long/TiltedPushing-v0/non-intrinsic/seed0/checkpoint/agent.pt" in tracked
-    assert "results/long/TiltedPushing-v0/sac/seed0/final/sac.pt" in tracked  # the published SAC agent
-    assert "results/long/TiltedPushing-v0/sac/seed0/segments.json" in tracked  # which code trained what
-    assert not [f for f in tracked if "tensorboard" in f or "progress.json" in f or "/sac/seed0/checkpoint/" in f]
+    mpc, sac = "results/long/TiltedPushing-v0/non-intrinsic/seed0", "results/long/TiltedPushing-v0/sac/seed0"
+    assert f"{mpc}/checkpoint/agent.pt" in tracked and f"{mpc}/segments.json" in tracked  # a paused run resumes
+    assert not [f for f in tracked if "tensorboard" in f or "progress.json" in f or f.startswith(f"{sac}/checkpoint/")]
 
     clone = tmp_path / "clone"
     _git("clone", "-q", str(repo), str(clone), cwd=tmp_path)
@@ -76,6 +84,19 @@ def test_a_bench_under_results_resumes_from_a_fresh_clone_to_the_straight_run_s_
     assert _rows(clone / "results" / "long") == _rows(straight)
     bench = json.loads((clone / "results" / "long" / "bench.json").read_text())
     assert bench["episodes"] == 4  # the record holds the raised budget
+
+    # Finished: the runs publish their agents (final/), and their full checkpoints leave the tree.
+    _git("add", "-A", cwd=clone)
+    _untrack_ignored(clone)
+    _git("commit", "-qm", "finished", cwd=clone)
+    tracked = _git("ls-files", cwd=clone).split()
+    assert f"{mpc}/final/agent.pt" in tracked and f"{sac}/final/sac.pt" in tracked
+    assert not [f for f in tracked if "/checkpoint/" in f]
+    published = tmp_path / "published"
+    _git("clone", "-q", str(clone), str(published), cwd=tmp_path)
+    for run in (mpc, sac):  # the published agent evaluates as the checkpoint it was made from
+        assert not (published / run / "checkpoint").exists()
+        assert evaluate_run(published / run, episodes=1) == evaluate_run(clone / run, episodes=1)
 
 
 def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_path: Path) -> None:
@@ -104,6 +125,13 @@ def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_
         segments = read_segments(extended / "TiltedPushing-v0" / run / "seed0")
         assert [s["from_episode"] for s in segments] == ([0, 1, 2] if run == "non-intrinsic" else [0, 2, 4])
         assert all(s["commit"] == segments[0]["commit"] != "" for s in segments)
+    # A run finished by a bench that published no MPC agent gets its final/ when the bench next sees it.
+    mpc = extended / "TiltedPushing-v0" / "non-intrinsic" / "seed0"
+    assert (mpc / "final" / "agent.pt").exists() and (mpc / ".gitignore").exists()
+    shutil.rmtree(mpc / "final")
+    (mpc / ".gitignore").unlink()
+    _bench(extended, "--set", "episodes=4")
+    assert (mpc / "final" / "agent.pt").exists() and "/checkpoint/" in (mpc / ".gitignore").read_text()
 
 
 def test_a_bench_cannot_be_shortened_and_other_settings_are_still_refused(tmp_path: Path) -> None:

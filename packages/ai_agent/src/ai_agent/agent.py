@@ -88,6 +88,8 @@ class Agent:
         self.objective = ExpectedFreeEnergy(self.dynamics, c.objective, low, high)
         self.buffer = ReplayBuffer()
         self.episodes_seen = 0
+        self.policy_only = False
+        """Loaded from a published agent (``save_policy``): it evaluates, and refuses to train."""
         self._current: dict[str, list[Any]] = {"obs": [], "act": [], "rew": []}
         self._planning_time = 0.0
         self._planning_steps = 0
@@ -110,6 +112,14 @@ class Agent:
     def exploring_randomly(self) -> bool:
         return self.episodes_seen < self.config.random_episodes
 
+    def _check_trainable(self, call: str) -> None:
+        if self.policy_only:
+            raise ValueError(
+                f"{call}: this agent was loaded from a published agent (save_policy's file, a finished run's "
+                "final/agent.pt), which holds no replay buffer, optimizer or training generators: it evaluates "
+                "only (act(..., evaluation=True), predict). To train on, load the run's checkpoint/agent.pt"
+            )
+
     def _checked(self, value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
         """``value`` as float32 of ``shape``, or a ValueError naming it; before anything is stored."""
         array = np.asarray(value, dtype=np.float32)
@@ -121,6 +131,8 @@ class Agent:
 
     def act(self, observation: np.ndarray, evaluation: bool = False) -> np.ndarray:
         """The action for ``observation`` in env units (float32, within the action space)."""
+        if not evaluation:
+            self._check_trainable("act(evaluation=False)")
         observation = self._checked(observation, "observation", (self.obs_size,))
         low, high = self.action_space.low, self.action_space.high
         if self.exploring_randomly and not evaluation:
@@ -227,6 +239,8 @@ class Agent:
     ) -> None:
         """Record a transition; evaluation transitions are not stored. Non-finite or wrong-shaped values are
         refused with a ValueError before anything is recorded."""
+        if not evaluation:
+            self._check_trainable("observe(evaluation=False)")
         observation = self._checked(observation, "observation", (self.obs_size,))
         next_observation = self._checked(next_observation, "next_observation", (self.obs_size,))
         action = self._checked(action, "action", (self.action_size,))
@@ -253,6 +267,8 @@ class Agent:
 
     def end_episode(self, evaluation: bool = False) -> dict[str, float]:
         """Close the episode; after a training episode store it and fit the models. Returns statistics."""
+        if not evaluation:
+            self._check_trainable("end_episode(evaluation=False)")
         stats = {
             "planning_hz": self._planning_steps / self._planning_time if self._planning_time > 0 else float("nan"),
             "planning_s": self._planning_time,
@@ -356,22 +372,28 @@ class Agent:
         return {"one_step": raw_error(one_step, obs[1:]), "horizon": raw_error(s.mean(dim=0), obs[h : h + starts])}
 
     # ------------------------------------------------------------------ persistence
-    def state_dict(self) -> dict[str, Any]:
+    def state_dict(self, training_state: bool = True) -> dict[str, Any]:
         """Everything that ``load_state_dict`` needs to continue exactly, as tensors and plain Python values
-        only (what ``torch.load(weights_only=True)`` reads)."""
+        only (what ``torch.load(weights_only=True)`` reads).
+
+        ``training_state=False``: only what acting in evaluation needs (``save_policy``'s published agent):
+        the models, normalizers, plan cache, objective and evaluation generator, and of the replay buffer
+        only the episodes that evaluations replay (``planner.replay_episodes``). No optimizer, no training
+        generators: such an agent evaluates exactly as the full one does, but cannot train on.
+        """
         cache = self.planner.cache.state_dict() if self.planner.cache is not None else None
-        if cache is not None and torch.equal(cache["states"], self._planned_observations()):
+        if training_state and cache is not None and torch.equal(cache["states"], self._planned_observations()):
             # The cache's states are the observations of the planned training steps, which the buffer holds.
             cache = {**cache, "states": None}
-        return {
+        state: dict[str, Any] = {
             "format": CHECKPOINT_FORMAT,
+            "policy_only": not training_state,  # as SAC's published file says it
             "config": self.config.to_dict(),
             "dynamics": self.dynamics.state_dict(),
             "normalizers": plain_values(
                 {n: getattr(self.dynamics, n).state_dict() for n in ("obs_norm", "action_norm", "reward_norm")}
             ),
-            "optimizer": self.trainer.optimizer.state_dict(),
-            "buffer": self.buffer.state_dict(),
+            "buffer": self.buffer.state_dict() if training_state else self._replayed_episodes().state_dict(),
             "cache": cache,
             "objective": {
                 "reward_weight": float(self.objective.reward_weight),
@@ -379,11 +401,27 @@ class Agent:
                 "reward_avg": float(self.objective._reward_avg),
             },
             "episodes_seen": self.episodes_seen,
-            "torch_rng": self.generator.get_state(),
-            "diagnostics_rng": self.diagnostics_generator.get_state(),
             "evaluation_rng": self.evaluation_generator.get_state(),
-            "numpy_rng": self.rng.bit_generator.state,
         }
+        if training_state:
+            state.update(
+                optimizer=self.trainer.optimizer.state_dict(),
+                torch_rng=self.generator.get_state(),
+                diagnostics_rng=self.diagnostics_generator.get_state(),
+                numpy_rng=self.rng.bit_generator.state,
+            )
+        return state
+
+    def _replayed_episodes(self) -> ReplayBuffer:
+        """The stored episodes ``_replay_proposals`` draws from (the ``replay_episodes`` highest returns), in
+        their stored order, so that it picks and orders them in a published agent as in the full one."""
+        buffer = ReplayBuffer()
+        k = self.config.planner.replay_episodes
+        if k and self.buffer.episodes:
+            returns = np.array([float(ep.rewards.sum()) for ep in self.buffer.episodes])
+            for index in sorted(int(i) for i in np.argsort(-returns, kind="stable")[:k]):
+                buffer.add(self.buffer.episodes[index])
+        return buffer
 
     def _planned_observations(self) -> Tensor:
         """The observations the planner was called on in training, in order: every step of every stored
@@ -394,11 +432,15 @@ class Agent:
         return torch.from_numpy(np.concatenate([e.observations[:-1] for e in episodes])).float()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore ``state_dict``'s state; one without the training state (a published agent) leaves an
+        agent that evaluates only (``policy_only``)."""
+        training_state = not state.get("policy_only", False)
         self.dynamics.load_state_dict(state["dynamics"])
         for name, value in state["normalizers"].items():
             getattr(self.dynamics, name).load_state_dict(_arrays(value))
         self.dynamics.refresh_normalizers()
-        self.trainer.optimizer.load_state_dict(state["optimizer"])
+        if training_state:
+            self.trainer.optimizer.load_state_dict(state["optimizer"])
         self.buffer.load_state_dict(state["buffer"])
         if self.planner.cache is not None and state["cache"] is not None:
             cache = dict(state["cache"])
@@ -412,23 +454,33 @@ class Agent:
             o["reward_avg"],
         )
         self.episodes_seen = int(state["episodes_seen"])
-        self.generator.set_state(state["torch_rng"])
-        self.diagnostics_generator.set_state(state["diagnostics_rng"])
+        if training_state:
+            self.generator.set_state(state["torch_rng"])
+            self.diagnostics_generator.set_state(state["diagnostics_rng"])
+            self.rng.bit_generator.state = state["numpy_rng"]
         self.evaluation_generator.set_state(state["evaluation_rng"])
-        self.rng.bit_generator.state = state["numpy_rng"]
+        self.policy_only = not training_state
 
-    def save(self, path: str | Path) -> None:
-        """Write everything needed to continue exactly where the agent is (atomically)."""
+    def save(self, path: str | Path, training_state: bool = True) -> None:
+        """Write everything needed to continue exactly where the agent is (atomically); with
+        ``training_state=False``, only what evaluating needs (``save_policy``)."""
         spaces_ = {
             "observation_space": _box_state(self.observation_space),
             "action_space": _box_state(self.action_space),
         }
-        state = {**spaces_, **self.state_dict()}
+        state = {**spaces_, **self.state_dict(training_state)}
         atomic_write(path, lambda tmp: torch.save(state, tmp))
+
+    def save_policy(self, path: str | Path) -> None:
+        """Write the agent as it evaluates, without its training state (``state_dict(training_state=False)``):
+        a run's published agent. ``load`` reads it back into an agent that evaluates exactly as this one
+        (``act(..., evaluation=True)``, ``predict``) and refuses to train."""
+        self.save(path, training_state=False)
 
     @classmethod
     def load(cls, path: str | Path, device: str | None = None) -> Agent:
-        """An agent from ``save``'s file (a run's ``checkpoint/agent.pt``).
+        """An agent from ``save``'s file (a run's ``checkpoint/agent.pt``) or ``save_policy``'s (a finished
+        run's ``final/agent.pt``: an agent that evaluates only).
 
         The file is read with ``torch.load(weights_only=True)``: tensors and plain values only, so a file from
         anyone cannot run code here. A file that needs more (another program's pickle, or an agent file of

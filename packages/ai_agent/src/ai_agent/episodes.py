@@ -219,6 +219,11 @@ class AgentLearner:
     def save(self, folder: Path) -> None:
         self.agent.save(folder / AGENT_FILE)
 
+    def save_policy(self, folder: Path) -> None:
+        """The agent as it evaluates, without its training state (``Agent.save_policy``): what a finished run
+        publishes. ``load`` reads it too, into a learner that evaluates only."""
+        self.agent.save_policy(folder / AGENT_FILE)
+
     def load(self, folder: Path) -> None:
         self.agent = Agent.load(folder / AGENT_FILE, device=self.agent.config.device)
 

@@ -1,6 +1,8 @@
-"""Evaluate any run of the bench (ai, non-intrinsic, sac, sac-her) from its latest checkpoint.
+"""Evaluate any run of the bench (ai, non-intrinsic, sac, sac-her) from its latest checkpoint, or a finished
+run from its published agent (``final/``, all that a clone of a repository keeps of it).
 
     python -m baselines.evaluate RUN_FOLDER [--episodes 10] [--seed 3000000] [--record out.gif] [--human]
+                                [--threads 1] [--no-progress]
 
 ``RUN_FOLDER`` is ``<bench>/<task>/<agent>/seed<k>``. Episode k resets with ``seed + k`` (the default
 3,000,000 lies beyond the seeds training and the bench's evaluations use). The MPC agents plan with the
@@ -27,27 +29,27 @@ __all__ = ["evaluate_run", "load_trainer", "main"]
 
 
 def load_trainer(run_folder: Path, render_size: int = 480) -> Any:
-    """The run's trainer (``MPCTrainer`` or ``SACTrainer``) with its latest checkpoint loaded, for evaluation."""
+    """The run's trainer (``MPCTrainer`` or ``SACTrainer``) with its latest checkpoint loaded, or a finished
+    run's published agent (``final/``) where the checkpoint is not there, for evaluation."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
 
     import tilted_envs  # noqa: F401  (registers the tasks)
     from ai_agent.config import AgentConfig
-    from ai_agent.loop import find_checkpoint
-    from baselines.agents.sac import SAC_FILE
     from baselines.config import SAC_AGENTS, HERConfig, SACConfig, sac_fields
-    from baselines.runner import FINAL_AGENT
+    from baselines.runner import FINAL_AGENT, agent_folder
 
     config_path = run_folder / "config.json"
     if not config_path.exists():
         raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
     config = json.loads(config_path.read_text())
     task, agent = config["task"], config["agent"]
-    checkpoint = find_checkpoint(run_folder)
-    if checkpoint is None and agent in SAC_AGENTS and (run_folder / FINAL_AGENT / SAC_FILE).exists():
-        checkpoint = run_folder / FINAL_AGENT  # a published SAC agent: no replay buffer, nothing to resume
+    checkpoint = agent_folder(run_folder)  # the latest checkpoint, else the published agent (final/)
     if checkpoint is None:
-        raise ValueError(f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt)")
+        raise ValueError(
+            f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt) and no published agent "
+            f"({FINAL_AGENT}/)"
+        )
     if agent in SAC_AGENTS:
         from baselines.agents.sac import SACTrainer
 
@@ -71,16 +73,24 @@ def evaluate_run(
     record: Path | None = None,
     human: bool = False,
     size: int = 480,
+    threads: int = 1,
+    progress: bool = False,
 ) -> dict[str, Any]:
-    """Mean and std of the return and the success rate over ``episodes`` seeded evaluation episodes."""
-    import gymnasium as gym
+    """Mean and std of the return and the success rate over ``episodes`` seeded evaluation episodes.
 
+    ``threads``: torch's CPU threads (1, as the bench's jobs: more oversubscribes a machine whose cores
+    are busy training); ``progress``: a progress bar over the episodes."""
+    import gymnasium as gym
+    import torch
+    from tqdm import tqdm
+
+    torch.set_num_threads(threads)
     trainer = load_trainer(run_folder, size)
     if human:
         trainer.env.close()
         trainer.env = gym.make(getattr(trainer, "eval_task", trainer.task), render_mode="human")
     returns, successes = [], []
-    for k in range(episodes):
+    for k in tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress, dynamic_ncols=True):
         result = trainer.evaluate(seed + k, render=record is not None and k == 0)
         if record is not None and result.frames:
             from ai_agent.files import render_fps, write_gif
@@ -107,11 +117,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--record", type=Path, help="write the first episode as a GIF")
     parser.add_argument("--human", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
     parser.add_argument("--size", type=positive_int, default=480, help="GIF frame width and height in pixels")
+    parser.add_argument(
+        "--threads", type=positive_int, default=1, help="torch CPU threads (default: %(default)s, as the bench's jobs)"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.human and not has_display():
         parser.error("--human needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); use --record out.gif")
     try:
-        result = evaluate_run(args.run, args.episodes, args.seed, args.record, args.human, args.size)
+        result = evaluate_run(
+            args.run, args.episodes, args.seed, args.record, args.human, args.size, args.threads, not args.no_progress
+        )
     except (ValueError, FileNotFoundError) as e:
         parser.error(str(e))
     last = args.seed + args.episodes - 1

@@ -4,10 +4,10 @@ being executed, beside the ball's real path.
     python -m baselines.imagined RUN_FOLDER [--out imagined.gif] [--seed 7]
 
 ``RUN_FOLDER`` is a bench run of an MPC agent (``<bench>/<task>/<ai|non-intrinsic>/seed<k>``); its latest
-checkpoint is loaded and one evaluation episode (information term off) is recorded. Each frame shows the
-state after a step, the plan that chose that step's action as each member imagines it (coloured dots, one
-colour per member), and the ball's real path so far (white). The bench's end-of-training GIFs of the MPC
-agents carry the same overlay.
+checkpoint (or, of a finished run, its published ``final/`` agent) is loaded and one evaluation episode
+(information term off) is recorded. Each frame shows the state after a step, the plan that chose that step's
+action as each member imagines it (coloured dots, one colour per member), and the ball's real path so far
+(white). The bench's end-of-training GIFs of the MPC agents carry the same overlay.
 """
 
 from __future__ import annotations
@@ -24,21 +24,26 @@ __all__ = ["main", "record"]
 
 
 def record(run_folder: Path, out: Path, seed: int = GIF_SEED_OFFSET, size: int = 480) -> dict[str, Any]:
-    """One evaluation episode of the run's latest checkpoint with the imagined paths drawn, as a GIF."""
+    """One evaluation episode of the run's latest checkpoint (else its published agent) with the imagined paths
+    drawn, as a GIF."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     # The drawing is the MPC trainer's (its evaluation frames carry it): this module uses it, never the reverse.
     from ai_agent.config import AgentConfig
     from ai_agent.files import render_fps, write_gif
-    from ai_agent.loop import RUN_STATE, find_checkpoint
+    from ai_agent.loop import RUN_STATE
     from baselines.agents.mpc import MPCTrainer
     from baselines.config import SAC_AGENTS
+    from baselines.runner import FINAL_AGENT, agent_folder
 
     config = json.loads((run_folder / "config.json").read_text())
     if config["agent"] in SAC_AGENTS:
         raise ValueError(f"{run_folder} is a {config['agent']} run: only the MPC agents imagine (ai, non-intrinsic)")
-    checkpoint = find_checkpoint(run_folder)
+    checkpoint = agent_folder(run_folder)
     if checkpoint is None:
-        raise FileNotFoundError(f"{run_folder} holds no complete checkpoint yet (checkpoint/{RUN_STATE})")
+        raise FileNotFoundError(
+            f"{run_folder} holds no complete checkpoint yet (checkpoint/{RUN_STATE}) and no published agent "
+            f"({FINAL_AGENT}/)"
+        )
     trainer = MPCTrainer(config["task"], AgentConfig.from_dict(config["agent_config"]), render_size=size)
     trainer.load(checkpoint)
     result = trainer.evaluate(seed, render=True)

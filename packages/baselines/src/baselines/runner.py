@@ -7,6 +7,8 @@ A run folder holds::
     tensorboard/       the same metrics as TensorBoard scalars (when tensorboard is installed)
     visits/episode_NNNNNN.npy   cumulative 50 x 50 ball-visitation counts after NNNNNN episodes
     checkpoint/        the agent's files + runner.pt (rows, grid, counters); replaced atomically
+    final/             a finished run's published agent: what evaluating needs, without the training state
+    .gitignore         written when the run finishes: keeps checkpoint/ out of a repository (final/ stays)
     progress.json      the current episode, for the bench's progress bars
     segments.json      one entry per start or resume of the run: the code's commit and the episode it began at
     eval.gif           one evaluation episode at the end of training (seed 0 only)
@@ -40,10 +42,12 @@ from baselines.config import BenchConfig
 __all__ = [
     "DEVICES",
     "FINAL_AGENT",
+    "FINISHED_IGNORE",
     "METRIC_FIELDS",
     "SEGMENTS",
     "TIMING_FIELDS",
     "Job",
+    "agent_folder",
     "code_commit",
     "read_metrics",
     "read_segments",
@@ -51,8 +55,22 @@ __all__ = [
 ]
 
 FINAL_AGENT = "final"
-"""A finished SAC run's trained policy alone (``SACTrainer.save_policy``, 0.3 MB): the published agent. The
-MPC agents' published agent is their last checkpoint, which is small."""
+"""A finished run's published agent (``save_policy``): SAC's actor alone (0.3 MB instead of 10-15 MB with the
+replay buffer), the MPC agents' models, normalizers and plan cache without the replay buffer, optimizer and
+training generators (at 1,000 episodes about 5 MB instead of 6). It evaluates exactly as the checkpoint
+does; extending the run resumes from the checkpoint, where this machine still has it."""
+
+FINISHED_IGNORE = ".gitignore"
+"""Written into a run's folder when it finishes: ``checkpoint/`` (and ``checkpoint.old/``) stay out of a
+repository that keeps the bench under ``results/``, so that only the published ``final/`` agent is kept
+there. Removed when the run goes on (a raised budget), whose checkpoints are then kept again."""
+
+_FINISHED_IGNORE_TEXT = (
+    "# Written by the bench when this run finished: its published agent is final/. The full checkpoint,\n"
+    "# which extending the run resumes from on this machine, stays out of the repository.\n"
+    "/checkpoint/\n"
+    "/checkpoint.old/\n"
+)
 
 DEVICES = ("cpu", "cuda")
 """Where a job's networks run (``--device``): the MPC agents' ``AgentConfig.device`` and SAC's."""
@@ -106,6 +124,13 @@ def run_job(job: Job) -> dict[str, Any]:
         summary = json.loads(done.read_text())
         episodes = BenchConfig.from_dict(job.config).episodes_for(job.task, job.agent)
         if summary.get("episodes") == episodes:
+            if not (folder / FINAL_AGENT).is_dir() and find_checkpoint(folder) is not None:
+                try:
+                    _publish(job, folder)  # finished by a version of the bench that published no MPC agent
+                except Exception:
+                    text = traceback.format_exc()
+                    atomic_write_text(folder / "error.txt", text)
+                    return {"name": job.name, "status": "failed", "traceback": text}
             return {"name": job.name, "status": "skipped", **summary}
         done.unlink()  # the bench's budget was raised: the run goes on from its last checkpoint
     try:
@@ -121,11 +146,8 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def _run(job: Job, folder: Path) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    import gymnasium as gym
     import torch
 
-    import tilted_envs  # noqa: F401  (registers the tasks)
-    from baselines.config import SAC_AGENTS, BenchConfig, agent_config
     from baselines.coverage import VisitationGrid, VisitationRecorder
 
     torch.set_num_threads(max(1, job.threads))
@@ -142,19 +164,8 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         return {"status": "paused", "episodes": start, "wall_s": 0.0}
     _add_segment(folder, start)
 
-    if job.agent in SAC_AGENTS:
-        from baselines.agents.sac import SACTrainer
-
-        max_steps = gym.spec(job.task).max_episode_steps or 1000
-        sac_config = config.sac_her if job.agent == "sac-her" else config.sac
-        trainer: Any = SACTrainer(job.task, sac_config, job.seed, total_steps=episodes * max_steps, device=job.device)
-        own_config = dataclasses.asdict(sac_config)
-    else:
-        from baselines.agents.mpc import MPCTrainer
-
-        mpc_config = agent_config(config, job.agent, job.seed, job.device)
-        trainer = MPCTrainer(job.task, mpc_config)
-        own_config = mpc_config.to_dict()
+    (folder / FINISHED_IGNORE).unlink(missing_ok=True)  # going on: its checkpoints are kept again
+    trainer, own_config = _make_trainer(job, config, episodes)
     resolved = {"task": job.task, "agent": job.agent, "seed": job.seed, "episodes": episodes, "bench": job.config}
     resolved["agent_config"] = own_config
     atomic_write_text(folder / "config.json", json.dumps(resolved, indent=2, sort_keys=True))
@@ -189,20 +200,67 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         )
         return {"status": "paused", "episodes": stop, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
-    if job.agent in SAC_AGENTS:
-        # The trained policy alone (the replay buffer and the critics only serve training): what is published.
-        # The checkpoint beside it, with everything, is what extending the run resumes from.
-        final = folder / FINAL_AGENT
-        final.mkdir(exist_ok=True)
-        trainer.save_policy(final)
     if job.record_gif:
         result = trainer.evaluate(job.seed + GIF_SEED_OFFSET, render=True)
         write_gif(result.frames, folder / "eval.gif", fps=render_fps(trainer.env))
         summary["gif_return"], summary["gif_success"] = result.ret, result.success
     trainer.close()
+    # The trained agent without what only training needs: what is published. The checkpoint beside it, with
+    # everything, is what extending the run resumes from.
+    _publish(job, folder)
     _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
     _write_json(folder / "done.json", summary)
     return {"status": "finished", **summary}
+
+
+def _make_trainer(job: Job, config: BenchConfig, episodes: int) -> tuple[Any, dict[str, Any]]:
+    """The job's trainer (``SACTrainer`` or ``MPCTrainer``) and its own resolved config."""
+    import gymnasium as gym
+
+    import tilted_envs  # noqa: F401  (registers the tasks)
+    from baselines.config import SAC_AGENTS, agent_config
+
+    if job.agent in SAC_AGENTS:
+        from baselines.agents.sac import SACTrainer
+
+        max_steps = gym.spec(job.task).max_episode_steps or 1000
+        sac_config = config.sac_her if job.agent == "sac-her" else config.sac
+        trainer: Any = SACTrainer(job.task, sac_config, job.seed, total_steps=episodes * max_steps, device=job.device)
+        return trainer, dataclasses.asdict(sac_config)
+    from baselines.agents.mpc import MPCTrainer
+
+    mpc_config = agent_config(config, job.agent, job.seed, job.device)
+    return MPCTrainer(job.task, mpc_config), mpc_config.to_dict()
+
+
+def _publish(job: Job, folder: Path) -> None:
+    """``final/`` from the finished run's last checkpoint, and the ``.gitignore`` that keeps the checkpoint out
+    of a repository. From the checkpoint, not from the trainer in memory: the final evaluation and the GIF
+    have drawn from the agent's evaluation generator since, and the published agent is to evaluate exactly
+    as the checkpoint does."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    config = BenchConfig.from_dict(job.config)
+    trainer, _ = _make_trainer(job, config, config.episodes_for(job.task, job.agent))
+    checkpoint = find_checkpoint(folder)
+    if checkpoint is None:
+        raise FileNotFoundError(f"{folder} is finished but holds no checkpoint to publish its agent from")
+    trainer.load(checkpoint)
+    final = folder / FINAL_AGENT
+    final.mkdir(exist_ok=True)
+    trainer.save_policy(final)
+    trainer.close()
+    atomic_write_text(folder / FINISHED_IGNORE, _FINISHED_IGNORE_TEXT)
+
+
+def agent_folder(run: str | Path) -> Path | None:
+    """Where to load a run's trained agent from: its latest checkpoint, else its published ``final/`` agent
+    (a finished run in a clone of a repository keeps only that); None without either."""
+    run = Path(run)
+    checkpoint = find_checkpoint(run)
+    if checkpoint is not None:
+        return checkpoint
+    final = run / FINAL_AGENT
+    return final if final.is_dir() and any(final.iterdir()) else None
 
 
 def _episodes_done(folder: Path) -> int:
