@@ -113,6 +113,10 @@ def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_
     _bench(extended, "--set", "episodes=2")
     final = json.loads((extended / "TiltedPushing-v0" / "non-intrinsic" / "seed0" / "final_eval.json").read_text())
     assert final["episodes"] == 2 and len(final["returns"]) == 2  # the smoke preset's 2 evaluation episodes
+    mpc = extended / "TiltedPushing-v0" / "non-intrinsic" / "seed0"
+    assert (mpc / ".gitignore").exists()  # finished: its checkpoint leaves a repository's tree
+    _bench(extended, "--set", "episodes=4", "--until", "2")  # a raised budget, paused where it was: unfinished
+    assert not (mpc / ".gitignore").exists() and not (mpc / "done.json").exists()
     _bench(extended, "--set", "episodes=4")
     assert _rows(extended) == _rows(straight)
     for run in ("non-intrinsic", "sac"):
@@ -126,7 +130,6 @@ def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_
         assert [s["from_episode"] for s in segments] == ([0, 1, 2] if run == "non-intrinsic" else [0, 2, 4])
         assert all(s["commit"] == segments[0]["commit"] != "" for s in segments)
     # A run finished by a bench that published no MPC agent gets its final/ when the bench next sees it.
-    mpc = extended / "TiltedPushing-v0" / "non-intrinsic" / "seed0"
     assert (mpc / "final" / "agent.pt").exists() and (mpc / ".gitignore").exists()
     shutil.rmtree(mpc / "final")
     (mpc / ".gitignore").unlink()

@@ -156,6 +156,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     stop = min(episodes, job.stop) if job.stop else episodes
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "error.txt").unlink(missing_ok=True)
+    (folder / FINISHED_IGNORE).unlink(missing_ok=True)  # not finished (any more): its checkpoints are kept again
     start = _episodes_done(folder)
     if stop < episodes and start >= stop:  # paused here before: nothing to do until the bench goes further
         _write_json(
@@ -164,7 +165,6 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         return {"status": "paused", "episodes": start, "wall_s": 0.0}
     _add_segment(folder, start)
 
-    (folder / FINISHED_IGNORE).unlink(missing_ok=True)  # going on: its checkpoints are kept again
     trainer, own_config = _make_trainer(job, config, episodes)
     resolved = {"task": job.task, "agent": job.agent, "seed": job.seed, "episodes": episodes, "bench": job.config}
     resolved["agent_config"] = own_config
