@@ -238,6 +238,28 @@ def test_imagined_paths_are_drawn_for_any_mpc_run(
     assert result.returncode == 2 and "is a sac run: only the MPC agents imagine" in result.stderr
 
 
+def test_evaluating_in_process_leaves_torchs_thread_setting_as_it_found_it(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float],
+) -> None:
+    import torch
+
+    from baselines.evaluate import evaluate_run
+
+    out, _, _ = smoke
+    run = out / "TiltedPushing-v0" / "non-intrinsic" / "seed0"
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        result = evaluate_run(run, episodes=1, threads=1)
+        assert result["episodes"] == 1 and 0.0 <= result["success_rate"] <= 1.0
+        assert torch.get_num_threads() == 2  # a library call must not change the caller's process-wide setting
+        with pytest.raises(ValueError, match="threads must be a positive integer, got 0"):
+            evaluate_run(run, episodes=1, threads=0)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_every_run_of_the_bench_evaluates_over_seeded_episodes(
     smoke: tuple[Path, subprocess.CompletedProcess[str], float], tmp_path: Path
 ) -> None:

@@ -78,13 +78,27 @@ def evaluate_run(
 ) -> dict[str, Any]:
     """Mean and std of the return and the success rate over ``episodes`` seeded evaluation episodes.
 
-    ``threads``: torch's CPU threads (1, as the bench's jobs: more oversubscribes a machine whose cores
-    are busy training); ``progress``: a progress bar over the episodes."""
-    import gymnasium as gym
+    ``threads``: torch's CPU threads while it runs (1, as the bench's jobs: more oversubscribes a machine
+    whose cores are busy training); the caller's setting is restored when it returns. ``progress``: a
+    progress bar over the episodes."""
     import torch
+
+    if threads < 1:
+        raise ValueError(f"threads must be a positive integer, got {threads}")
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)  # process-global: put back in `finally`, a library call leaves no trace
+    try:
+        return _evaluate(run_folder, episodes, seed, record, human, size, progress)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _evaluate(
+    run_folder: Path, episodes: int, seed: int, record: Path | None, human: bool, size: int, progress: bool
+) -> dict[str, Any]:
+    import gymnasium as gym
     from tqdm import tqdm
 
-    torch.set_num_threads(threads)
     trainer = load_trainer(run_folder, size)
     if human:
         trainer.env.close()
