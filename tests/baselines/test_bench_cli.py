@@ -115,4 +115,13 @@ def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Pa
     bar = _Progress(jobs, enabled=True)
     # Half of ai's way to its pause, and the paused SAC run (a run counts as done once its result is back).
     assert bar.bar.initial == pytest.approx(0.5 * ai.cost + 0.99 * sac.cost)
+    # ai resumes from its checkpoint at 1 episode, before the 2 its progress said: the bar starts from there,
+    # so that the rate and the time left stay positive while the bench redoes that episode.
+    (Path(ai.folder) / "progress.json").write_text(json.dumps({"status": "running", "episode": 1, "episodes": 10}))
+    bar.update()
+    assert bar.bar.initial == pytest.approx(0.25 * ai.cost + 0.99 * sac.cost) == bar.bar.n
+    (Path(ai.folder) / "progress.json").write_text(json.dumps({"status": "running", "episode": 3, "episodes": 10}))
+    bar.update()
+    rate = bar.bar.format_dict["rate"] or (bar.bar.n - bar.bar.initial) / bar.bar.format_dict["elapsed"]
+    assert rate > 0
     bar.close()
