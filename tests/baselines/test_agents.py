@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import gc
+import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -145,3 +148,43 @@ def test_sac_her_reports_the_task_return_which_is_the_goal_return_for_the_target
     monitor = learner._wrapper.env
     assert isinstance(monitor, Monitor)
     np.testing.assert_allclose([r.ret for r in results], monitor.get_episode_rewards(), rtol=1e-6)
+
+
+def test_one_learn_call_pauses_between_episodes_and_its_thread_ends_with_the_learner() -> None:
+    learner = SACLearner(TASK, SMALL, seed=6, total_steps=1_000)
+    learner.train_episode(6)
+    thread = learner._thread
+    assert thread is not None and thread.is_alive()
+    steps = learner.model.num_timesteps
+    time.sleep(0.2)  # paused: learn does not go on between episodes
+    assert learner.model.num_timesteps == steps == 30
+    learner.train_episode(7)
+    assert learner._thread is thread  # the same learn call, not a new one per episode
+    learner.close()
+    assert not thread.is_alive()
+    dropped = SACLearner(TASK, SMALL, seed=6, total_steps=1_000)
+    dropped.train_episode(6)
+    thread = dropped._thread
+    assert thread is not None
+    del dropped
+    gc.collect()
+    thread.join(timeout=10)
+    assert not thread.is_alive()
+
+
+def test_an_error_inside_learn_reaches_the_runner_and_the_budget_is_kept() -> None:
+    learner = SACLearner(TASK, SMALL, seed=7, total_steps=60)
+
+    def fail(info: dict[str, Any]) -> None:
+        if info["ball_position"] is not None:
+            raise KeyError("from the step callback")
+
+    with pytest.raises(KeyError, match="from the step callback"):
+        learner.train_episode(7, on_step=fail)
+    learner.close()
+    short = SACLearner(TASK, SMALL, seed=7, total_steps=60)
+    short.train_episode(7)
+    short.train_episode(8)
+    with pytest.raises(RuntimeError, match="trained the 60 steps it was built for"):
+        short.train_episode(9)
+    short.close()

@@ -1,11 +1,13 @@
 """Soft Actor-Critic from stable-baselines3, trained by SB3's own ``learn`` loop, episode by episode.
 
 The env is wrapped in SB3's ``Monitor`` (episode return and length) and a wrapper that resets episode
-``k`` with ``seed + k``, the convention of the MPC agents. ``train_episode`` calls ``learn`` one step at a
-time until the episode ends, so SB3 does exactly what one long ``learn`` call would do (one gradient step
-per env step after ``learning_starts``) while the runner gets the episode boundaries it needs for
-evaluations, metrics and checkpoints. A checkpoint holds the model, its replay buffer and every random
-generator SB3 draws from, so a resumed run continues bit for bit.
+``k`` with ``seed + k``, the convention of the MPC agents. The run is one ``learn`` call, as with plain SB3:
+it runs in a thread of its own, and a callback pauses it at the end of every episode (after that episode's
+last gradient update) and hands the episode to the runner's ``train_episode``, which evaluates, records
+and checkpoints in the pause, as SB3's ``EvalCallback`` would from inside ``learn``. Only one of the two
+threads runs at a time, so SB3 draws from its random generators in the same order as in one plain
+``learn`` call, and the parameters match it bit for bit. A checkpoint holds the model, its replay buffer and
+every random generator SB3 draws from, so a resumed run continues bit for bit.
 
 Given a :class:`~baselines.config.HERConfig`, the same learner is SAC + Hindsight Experience Replay: it
 trains on the goal-conditioned form of the task (``tilted_envs.GOAL_TASKS``, goals from ``config.goal``)
@@ -15,7 +17,10 @@ evaluation, always means the task's target zone (``info["in_target"]``), not the
 
 from __future__ import annotations
 
+import queue
 import random
+import threading
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -109,16 +114,30 @@ def _numpy_legacy_tuple(state: dict[str, Any]) -> tuple[Any, ...]:
     return (state["name"], keys, state["pos"], state["has_gauss"], state["cached_gaussian"])
 
 
-class _EpisodeRecorder(BaseCallback):
-    """Collects the step infos, success and task return of the running episode, and the Monitor's summary
-    at its end (and tells ``on_step`` of every step).
+class _EpisodeHandoff(BaseCallback):
+    """Runs inside SB3's ``learn`` (in the learner's training thread) and hands each finished episode to the
+    runner, pausing ``learn`` until the runner asks for the next one.
+
+    An episode is handed over at the start of the rollout after its last step, not at that step's
+    ``on_step``: SB3 stores a step's transition and makes its gradient update only after ``on_step``, so at
+    the next ``on_rollout_start`` (or at the end of training) the model, its replay buffer and its counters
+    are exactly those after the episode, and a checkpoint taken in the pause is the state a resumed run
+    needs. While paused, nothing in SB3 runs, so the runner may evaluate, save and record.
 
     On the goal-conditioned env the Monitor's return is the *goal's* (HER's training reward); the bench
     reports the *task's* return for every agent, summed here from each step's info.
     """
 
-    def __init__(self, on_step: StepCallback | None = None) -> None:
+    def __init__(self) -> None:
         super().__init__()
+        # runner -> training thread: ("go", the next episode's step callback) or ("stop", None)
+        self.to_learn: queue.SimpleQueue[tuple[str, StepCallback | None]] = queue.SimpleQueue()
+        # training thread -> runner: ("episode", ...), ("ended", None) or ("error", the exception)
+        self.to_runner: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self.started = False
+        self._start(None)
+
+    def _start(self, on_step: StepCallback | None) -> None:
         self.step_callback = on_step
         self.infos: list[dict[str, Any]] = []
         self.success = False
@@ -136,6 +155,41 @@ class _EpisodeRecorder(BaseCallback):
         if self.locals["dones"][0]:
             self.episode = info["episode"]  # written by Monitor: r (return), l (length), t
         return True
+
+    def _finished(self) -> tuple[str, Any]:
+        assert self.episode is not None
+        return "episode", (self.episode, self.infos, self.success, self.task_return)
+
+    def _on_rollout_start(self) -> None:
+        # With train_freq = 1 every step is a rollout: pause only before the first and after an episode's end.
+        if self.started and self.episode is None:
+            return
+        if self.started:
+            self.to_runner.put(self._finished())
+        self.started = True
+        command, on_step = self.to_learn.get()
+        if command == "stop":
+            raise _Stop
+        self._start(on_step)
+
+    def _on_training_end(self) -> None:
+        if self.episode is not None:
+            self.to_runner.put(self._finished())
+
+
+class _Stop(Exception):
+    """Raised inside ``learn`` to end the training thread while it is paused between episodes."""
+
+
+def _learn(model: SAC, steps: int, handoff: _EpisodeHandoff) -> None:
+    """The training thread: one ``learn`` call for the rest of the run's steps."""
+    try:
+        model.learn(total_timesteps=steps, reset_num_timesteps=False, callback=handoff, progress_bar=False)
+        handoff.to_runner.put(("ended", None))
+    except _Stop:
+        pass
+    except BaseException as e:  # handed to the runner's thread, which raises it
+        handoff.to_runner.put(("error", e))
 
 
 def _in_target(info: dict[str, Any]) -> bool:
@@ -160,6 +214,9 @@ class SACLearner:
         device: str = "cpu",
     ) -> None:
         self.task, self.config, self.seed, self.render_size = task, config, seed, render_size
+        self.total_steps = total_steps
+        self._handoff: _EpisodeHandoff | None = None
+        self._thread: threading.Thread | None = None
         self.her = isinstance(config, HERConfig)
         if isinstance(config, HERConfig):
             from tilted_envs import GOAL_TASKS
@@ -202,15 +259,39 @@ class SACLearner:
         self.model.set_logger(configure(None, []))  # no stdout tables; the runner writes the metrics
 
     def train_episode(self, seed: int, on_step: StepCallback | None = None) -> EpisodeResult:
+        """Train one episode: ``learn`` goes on in the training thread until the episode's last step and
+        its gradient update are done, then pauses there until the next call."""
         expected = self._wrapper.base_seed + self._wrapper.resets - 1
         if self.model._last_obs is not None and seed != expected:
             raise RuntimeError(f"SAC's env was reset with seed {expected}, the runner expected {seed}")
-        recorder = _EpisodeRecorder(on_step)
-        while recorder.episode is None:
-            self.model.learn(total_timesteps=1, reset_num_timesteps=False, callback=recorder, progress_bar=False)
-        ep = recorder.episode
-        ret = recorder.task_return if self.her else float(ep["r"])
-        return EpisodeResult(ret, recorder.success, int(ep["l"]), infos=recorder.infos)
+        if self._thread is None:
+            self._start_learning()
+        assert self._handoff is not None
+        self._handoff.to_learn.put(("go", on_step))
+        kind, value = self._handoff.to_runner.get()
+        if kind == "error":
+            raise value
+        if kind == "ended":
+            raise RuntimeError(
+                f"SAC has trained the {self.total_steps} steps it was built for (total_steps); "
+                "a longer run needs a learner built with more"
+            )
+        episode, infos, success, task_return = value
+        ret = task_return if self.her else float(episode["r"])
+        return EpisodeResult(ret, success, int(episode["l"]), infos=infos)
+
+    def _start_learning(self) -> None:
+        """One ``learn`` call for the rest of the run, in a thread that pauses at every episode's end."""
+        remaining = self.total_steps - self.model.num_timesteps
+        if remaining < 1:
+            raise RuntimeError(f"SAC has already trained the {self.total_steps} steps it was built for")
+        self._handoff = _EpisodeHandoff()
+        self._thread = threading.Thread(
+            target=_learn, args=(self.model, remaining, self._handoff), name="sac-learn", daemon=True
+        )
+        self._thread.start()
+        # A learner dropped without close() still ends its thread (which holds the model, not the learner).
+        weakref.finalize(self, self._handoff.to_learn.put, ("stop", None))
 
     def evaluate(self, seed: int, render: bool = False, on_step: StepCallback | None = None) -> EpisodeResult:
         size = self.render_size
@@ -273,6 +354,8 @@ class SACLearner:
             raise ValueError(
                 f"{folder / SAC_FILE} is not a SAC checkpoint of format {SAC_FORMAT} (found {state.get('format')})"
             )
+        if self._thread is not None:
+            raise RuntimeError("load a checkpoint into a learner that has not trained yet")
         model = self.model  # built by __init__ with the run's settings: only its state is loaded
         if state.get("policy_only", False):
             if replay_buffer:
@@ -305,5 +388,9 @@ class SACLearner:
         model.action_space.np_random.bit_generator.state = state["action_space_rng"]
 
     def close(self) -> None:
+        if self._thread is not None and self._handoff is not None:
+            self._handoff.to_learn.put(("stop", None))
+            self._thread.join()
+            self._thread = None
         self.vec_env.close()
         self.env.close()
