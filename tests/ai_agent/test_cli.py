@@ -1,15 +1,24 @@
-"""The agent's command line: a failure during training shows its cause and keeps the run; one folder, one run."""
+"""The agent's command line: a failure during training shows its cause and keeps the run; one folder, one run;
+one torch thread unless asked for more."""
 
 from __future__ import annotations
 
 import subprocess
 from pathlib import Path
+from typing import ClassVar
 
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from ai_agent import Agent
+from ai_agent.cli import main, torch_threads
 from ai_agent.files import LOCK_FILE, LOCK_OWNER_FILE
 from tests.processes import folder_held_elsewhere
 
-from .test_agent import _cli
-from .toy_env import BROKEN_ENV_ID, ENV_ID
+from .test_agent import _cli, small_config
+from .toy_env import BROKEN_ENV_ID, ENV_ID, LineEnv
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,3 +64,64 @@ def test_a_second_train_on_a_held_folder_is_refused_naming_the_holder(tmp_path: 
         assert "Traceback" not in result.stderr and not (out / "metrics.csv").exists()
     # Once the holder is gone, the folder is free again.
     assert (out / LOCK_FILE).exists() and not (out / LOCK_OWNER_FILE).exists()
+
+
+class _ThreadsLineEnv(LineEnv):
+    """The line task, noting torch's thread count at every step: what the agent planned that step with."""
+
+    seen: ClassVar[list[int]] = []
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        _ThreadsLineEnv.seen.append(torch.get_num_threads())
+        return super().step(action)
+
+
+THREADS_ENV_ID = "AiAgentTestThreadsLine-v0"
+if THREADS_ENV_ID not in gym.registry:
+    gym.register(THREADS_ENV_ID, entry_point=_ThreadsLineEnv, max_episode_steps=3)
+
+
+def test_eval_plans_on_one_thread_by_default_shows_its_progress_and_restores_the_callers_setting(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    box = gym.make(THREADS_ENV_ID)
+    agent_file = tmp_path / "checkpoint" / "agent.pt"
+    agent_file.parent.mkdir()
+    Agent(box.observation_space, box.action_space, small_config()).save(agent_file)
+    before = torch.get_num_threads()
+    try:
+        for extra, planned_on in (([], 1), (["--threads", "2"], 2)):
+            torch.set_num_threads(3)
+            _ThreadsLineEnv.seen.clear()
+            argv = ["eval", "--checkpoint", str(agent_file), "--env", THREADS_ENV_ID, "--episodes", "2", *extra]
+            assert main(argv) == 0
+            assert _ThreadsLineEnv.seen == [planned_on] * 6  # 2 episodes of 3 steps
+            assert torch.get_num_threads() == 3  # the caller's setting is back
+            err = capsys.readouterr().err
+            assert "evaluate: 100%" in err and "2/2" in err and "ep/s" in err  # a bar with its rate
+        assert main([*argv, "--no-progress"]) == 0 and "evaluate:" not in capsys.readouterr().err
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_train_plans_on_one_thread_by_default() -> None:
+    from ai_agent.cli import _parser
+
+    for command in (["train", "--env", "Pendulum-v1", "--out", "x"], ["eval", "--checkpoint", "x"]):
+        assert _parser().parse_args(command).threads == 1
+
+
+def test_torch_threads_restores_the_setting_after_an_error_and_names_a_bad_count() -> None:
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        with pytest.raises(RuntimeError, match="inside"), torch_threads(1):
+            assert torch.get_num_threads() == 1
+            raise RuntimeError("inside")
+        assert torch.get_num_threads() == 2
+        for bad in (0, -1, 1.5):
+            with pytest.raises(ValueError, match=f"threads must be a positive integer, got {bad}"), torch_threads(bad):  # type: ignore[arg-type]
+                pass
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import shutil
 import sys
 import time
 import traceback
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import torch
@@ -18,6 +21,9 @@ from ai_agent.config import PRESETS, AgentConfig, describe_keys, make_config
 from ai_agent.episodes import AGENT_FILE, HELD_OUT_SEED
 from ai_agent.files import FolderInUseError, atomic_write_text, hold_folder, render_fps
 from ai_agent.loop import PUBLISHED, RUN_STATE, RunConfig, check_same_run, find_checkpoint, run
+
+if TYPE_CHECKING:
+    from ai_agent.agent import Agent
 
 AGENTS = ("ai", "non-intrinsic")
 ERROR_FILE = "error.txt"
@@ -35,6 +41,27 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
     return value
+
+
+THREADS_HELP = "torch CPU threads (default: %(default)s; more pay only for large batches on an idle machine)"
+"""The help of every command's ``--threads``: one thread by default, as the bench's jobs."""
+
+
+@contextlib.contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Run the block with torch on ``threads`` CPU threads, then restore the caller's setting.
+
+    torch's thread count is process-wide: a library call that changed it and left it would change every
+    later computation of its caller. Raises ValueError for a ``threads`` below 1, naming it.
+    """
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"threads must be a positive integer, got {threads!r}")
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -59,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
         "--eval-episodes", type=positive_int, default=5, help="episodes per evaluation (default: %(default)s)"
     )
     train.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
-    train.add_argument("--threads", type=positive_int, default=None, help="torch threads (default: torch's choice)")
+    train.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     train.add_argument("--max-episode-steps", type=positive_int, default=None)
     train.add_argument(
         "--import",
@@ -88,6 +115,8 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=int, default=HELD_OUT_SEED, help="episode k resets with seed + k")
     evaluate.add_argument("--record", type=Path, help="write the first episode as a GIF")
     evaluate.add_argument("--human", action="store_true", help="watch in the env's viewer (needs a display)")
+    evaluate.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
+    evaluate.add_argument("--no-progress", action="store_true", help="no progress bar")
     evaluate.add_argument("--import", dest="imports", action="append", default=[], help="a module to import first")
     return parser
 
@@ -147,10 +176,7 @@ def _import_modules(parser: argparse.ArgumentParser, modules: list[str]) -> None
 
 
 def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    import numpy as np
-
     from ai_agent.agent import Agent
-    from ai_agent.episodes import run_episode
 
     try:
         checkpoint, recorded = _checkpoint_and_env(args.checkpoint)
@@ -165,18 +191,29 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.error(f"env {env_id!r} is not a registered Gymnasium id{hint}")
     if args.human and not has_display():
         parser.error("--human needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); use --record out.gif")
+    with torch_threads(args.threads):
+        try:
+            agent = Agent.load(checkpoint)
+            if args.record is not None:
+                import PIL  # noqa: F401  (checked before any episode runs: write_gif needs it)
+        except ImportError:
+            parser.error("--record needs pillow: pip install pillow")
+        except (ValueError, TypeError, gym.error.Error) as e:
+            parser.error(str(e))
+        return _evaluate_episodes(args, agent, checkpoint, env_id)
+
+
+def _evaluate_episodes(args: argparse.Namespace, agent: Agent, checkpoint: Path, env_id: str) -> int:
+    """``eval``'s episodes, with a progress bar (rate and time left), and its one-line summary."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from ai_agent.episodes import run_episode
+
     frames: list[np.ndarray] = []
     fps = 0.0  # the recording env's metadata["render_fps"], read when it is made
-    try:
-        agent = Agent.load(checkpoint)
-        if args.record is not None:
-            import PIL  # noqa: F401  (checked before any episode runs: write_gif needs it)
-    except ImportError:
-        parser.error("--record needs pillow: pip install pillow")
-    except (ValueError, TypeError, gym.error.Error) as e:
-        parser.error(str(e))
     returns, successes = [], []
-    for k in range(args.episodes):
+    for k in tqdm(range(args.episodes), desc="evaluate", unit="ep", disable=args.no_progress, dynamic_ncols=True):
         mode = "human" if args.human else "rgb_array" if args.record is not None and k == 0 else None
         env = gym.make(env_id, render_mode=mode) if mode else gym.make(env_id)
         on_step = (lambda info, env=env: frames.append(env.render())) if mode == "rgb_array" else None
@@ -240,11 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     if not os.access(out, os.W_OK):
         parser.error(f"--out {out} is not writable")
     try:
-        with hold_folder(out):
+        with hold_folder(out), torch_threads(args.threads):
             problem = _setup_problem(run_config, config)
             if problem is None:
-                if args.threads:
-                    torch.set_num_threads(args.threads)
                 return _train(args, run_config, config)
     except FolderInUseError as e:
         parser.error(str(e))

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ai_agent.cli import has_display, positive_int
+from ai_agent.cli import THREADS_HELP, has_display, positive_int
 from ai_agent.episodes import HELD_OUT_SEED
 
 __all__ = ["evaluate_run", "load_learner", "main"]
@@ -71,16 +71,10 @@ def evaluate_run(
     ``threads``: torch's CPU threads while it runs (1, as the bench's jobs: more oversubscribes a machine
     whose cores are busy training); the caller's setting is restored when it returns. ``progress``: a
     progress bar over the episodes."""
-    import torch
+    from ai_agent.cli import torch_threads
 
-    if threads < 1:
-        raise ValueError(f"threads must be a positive integer, got {threads}")
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)  # process-global: put back in `finally`, a library call leaves no trace
-    try:
+    with torch_threads(threads):  # process-wide: restored on return, a library call leaves no trace
         return _evaluate(run_folder, episodes, seed, record, human, size, progress)
-    finally:
-        torch.set_num_threads(before)
 
 
 def _evaluate(
@@ -121,9 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--record", type=Path, help="write the first episode as a GIF")
     parser.add_argument("--human", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
     parser.add_argument("--size", type=positive_int, default=480, help="GIF frame width and height in pixels")
-    parser.add_argument(
-        "--threads", type=positive_int, default=1, help="torch CPU threads (default: %(default)s, as the bench's jobs)"
-    )
+    parser.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.human and not has_display():

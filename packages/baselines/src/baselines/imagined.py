@@ -1,7 +1,7 @@
 """What the MPC agent imagines, drawn over the rendered table: each member's predicted ball path for the plan
 being executed, beside the ball's real path.
 
-    python -m baselines.imagined RUN_FOLDER [--out imagined.gif] [--seed 7]
+    python -m baselines.imagined RUN_FOLDER [--out imagined.gif] [--seed 7] [--threads 1]
 
 ``RUN_FOLDER`` is a bench run of an MPC agent (``<bench>/<task>/<ai|non-intrinsic>/seed<k>``); its latest
 checkpoint (or, of a finished run, its published ``final/`` agent) is loaded and one evaluation episode
@@ -18,14 +18,24 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ai_agent.cli import THREADS_HELP, positive_int
 from ai_agent.episodes import GIF_SEED_OFFSET
 
 __all__ = ["main", "record"]
 
 
-def record(run_folder: Path, out: Path, seed: int = GIF_SEED_OFFSET, size: int = 480) -> dict[str, Any]:
+def record(
+    run_folder: Path, out: Path, seed: int = GIF_SEED_OFFSET, size: int = 480, threads: int = 1
+) -> dict[str, Any]:
     """One evaluation episode of the run's latest checkpoint (else its published agent) with the imagined paths
-    drawn, as a GIF."""
+    drawn, as a GIF. ``threads``: torch's CPU threads while it runs; the caller's setting is restored."""
+    from ai_agent.cli import torch_threads
+
+    with torch_threads(threads):
+        return _record(run_folder, out, seed, size)
+
+
+def _record(run_folder: Path, out: Path, seed: int, size: int) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
     # The drawing is the MPC learner's (its evaluation frames carry it): this module uses it, never the reverse.
     from ai_agent.files import render_fps, write_gif
@@ -67,12 +77,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--seed", type=int, default=GIF_SEED_OFFSET, help="the episode's reset seed (default: %(default)s)"
     )
-    parser.add_argument("--size", type=int, default=480, help="frame width and height in pixels")
+    parser.add_argument("--size", type=positive_int, default=480, help="frame width and height in pixels")
+    parser.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     args = parser.parse_args(argv)
     if not (args.run / "config.json").exists():
         parser.error(f"{args.run} is not a bench run folder (no config.json)")
     try:
-        result = record(args.run, args.out, args.seed, args.size)
+        result = record(args.run, args.out, args.seed, args.size, args.threads)
     except (ValueError, FileNotFoundError) as e:
         parser.error(str(e))
     print(

@@ -198,8 +198,8 @@ def map_run(
     ``objective_overrides``: score its model with another objective (:func:`information_map`)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium as gym
-    import torch
 
+    from ai_agent.cli import torch_threads
     from baselines.config import SAC_AGENTS
     from baselines.runner import FINAL_AGENT, agent_folder, make_learner
 
@@ -214,9 +214,7 @@ def map_run(
     checkpoint = agent_folder(run_folder)
     if checkpoint is None:
         raise FileNotFoundError(f"{run_folder} holds no complete checkpoint and no published agent ({FINAL_AGENT}/)")
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):  # process-wide: restored on return
         args = (config["task"], config["agent"], config["agent_config"], config["seed"], config["episodes"])
         learner = make_learner(*args)
         learner.load(checkpoint)
@@ -230,8 +228,6 @@ def map_run(
         visits = visits_around(counts, base.layout.accessible_half_extents, xs, ys)
         env.close()
         learner.close()
-    finally:
-        torch.set_num_threads(before)
     title = f"{run_folder} after {agent.episodes_seen} episodes"
     return write_map(out, result, counts, visits, base, xs, ys, title, agent.episodes_seen, at)
 
@@ -392,7 +388,7 @@ def _axis(text: str) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from ai_agent.cli import positive_int
+    from ai_agent.cli import THREADS_HELP, positive_int
 
     parser = argparse.ArgumentParser(
         prog="python -m baselines.information_map",
@@ -406,7 +402,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--ys", type=_axis, default=DEFAULT_YS, help="ball y starts, LOW:HIGH:COUNT (m)")
     parser.add_argument("--reset-seed", type=int, default=1, help="the env's reset seed at every start")
-    parser.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     parser.add_argument(
         "--set",
         action="append",
