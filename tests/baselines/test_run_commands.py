@@ -38,3 +38,19 @@ def test_each_command_runs_torch_on_one_thread_unless_told(
         with pytest.raises(SystemExit):
             module.main([str(tmp_path), *extra])
         assert seen.pop() == threads
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_each_command_names_a_missing_folder_as_missing_and_an_empty_one_as_no_run(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    module, _ = COMMANDS[name]
+    missing = tmp_path / "runs" / "TiltedPushing-v0" / "ai" / "seed0"
+    with pytest.raises(SystemExit) as stopped:
+        module.main([str(missing)])
+    assert stopped.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"{missing} does not exist (expected a bench run folder: <bench>/<task>/<agent>/seed<k>)" in last, last
+    with pytest.raises(SystemExit):
+        module.main([str(tmp_path)])
+    assert f"{tmp_path} is not a bench run folder (no config.json)" in capsys.readouterr().err

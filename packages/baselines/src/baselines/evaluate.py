@@ -25,7 +25,19 @@ import numpy as np
 from ai_agent.cli import THREADS_HELP, has_display, positive_int
 from ai_agent.episodes import HELD_OUT_SEED
 
-__all__ = ["evaluate_run", "load_learner", "main"]
+__all__ = ["evaluate_run", "load_learner", "main", "read_run_config"]
+
+
+def read_run_config(run_folder: Path) -> dict[str, Any]:
+    """The ``config.json`` of a bench run folder; a ValueError names the folder when it does not exist or
+    holds no ``config.json``."""
+    if not run_folder.exists():
+        raise ValueError(f"{run_folder} does not exist (expected a bench run folder: <bench>/<task>/<agent>/seed<k>)")
+    config_path = run_folder / "config.json"
+    if not config_path.exists():
+        raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
+    config: dict[str, Any] = json.loads(config_path.read_text())
+    return config
 
 
 def load_learner(run_folder: Path, render_size: int = 480) -> Any:
@@ -35,10 +47,7 @@ def load_learner(run_folder: Path, render_size: int = 480) -> Any:
     from baselines.config import SAC_AGENTS
     from baselines.runner import FINAL_AGENT, agent_folder, make_learner
 
-    config_path = run_folder / "config.json"
-    if not config_path.exists():
-        raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
-    config = json.loads(config_path.read_text())
+    config = read_run_config(run_folder)
     task, agent = config["task"], config["agent"]
     checkpoint = agent_folder(run_folder)  # the latest checkpoint, else the published agent (final/)
     if checkpoint is None:

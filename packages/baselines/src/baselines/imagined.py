@@ -13,7 +13,6 @@ action as each member imagines it (coloured dots, one colour per member), and th
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -41,9 +40,10 @@ def _record(run_folder: Path, out: Path, seed: int, size: int) -> dict[str, Any]
     from ai_agent.files import render_fps, write_gif
     from ai_agent.loop import RUN_STATE
     from baselines.config import SAC_AGENTS
+    from baselines.evaluate import read_run_config
     from baselines.runner import FINAL_AGENT, agent_folder, make_learner
 
-    config = json.loads((run_folder / "config.json").read_text())
+    config = read_run_config(run_folder)
     if config["agent"] in SAC_AGENTS:
         raise ValueError(f"{run_folder} is a {config['agent']} run: only the MPC agents imagine (ai, non-intrinsic)")
     checkpoint = agent_folder(run_folder)
@@ -80,8 +80,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--size", type=positive_int, default=480, help="frame width and height in pixels")
     parser.add_argument("--threads", type=positive_int, default=1, help=THREADS_HELP)
     args = parser.parse_args(argv)
-    if not (args.run / "config.json").exists():
-        parser.error(f"{args.run} is not a bench run folder (no config.json)")
     try:
         result = record(args.run, args.out, args.seed, args.size, args.threads)
     except (ValueError, FileNotFoundError) as e:

@@ -201,14 +201,12 @@ def map_run(
 
     from ai_agent.cli import torch_threads
     from baselines.config import SAC_AGENTS
+    from baselines.evaluate import read_run_config
     from baselines.runner import FINAL_AGENT, agent_folder, make_learner
 
     if threads < 1:
         raise ValueError(f"threads must be a positive integer, got {threads}")
-    config_path = run_folder / "config.json"
-    if not config_path.exists():
-        raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
-    config = json.loads(config_path.read_text())
+    config = read_run_config(run_folder)
     if config["agent"] in SAC_AGENTS:
         raise ValueError(f"{run_folder} is a {config['agent']} run: only the MPC agents have a model to map")
     checkpoint = agent_folder(run_folder)
