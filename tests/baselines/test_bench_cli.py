@@ -116,3 +116,35 @@ def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Pa
     # Half of ai's way to its pause, and the paused SAC run (a run counts as done once its result is back).
     assert bar.bar.initial == pytest.approx(0.5 * ai.cost + 0.99 * sac.cost)
     bar.close()
+
+
+def test_a_folder_that_holds_files_but_no_bench_is_refused_and_left_untouched(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from baselines.bench import prepare_out
+
+    out = tmp_path / "docs"
+    out.mkdir()
+    (out / "report.md").write_text("# my notes\n")
+    allowed = "Choose a missing or empty folder, or the folder of a bench to resume it"
+    with pytest.raises(ValueError, match=f"'{out}' holds files but no bench \\(no bench.json; it holds report.md\\)"):
+        prepare_out(out, make_bench_config("smoke"))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--preset", "smoke", "--out", str(out), "--no-progress"])
+    assert exit_info.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"the output folder '{out}' holds files but no bench" in last and allowed in last, last
+    for flag in ("--report-only", "--publish"):
+        with pytest.raises(SystemExit):
+            main(["--out", str(out), flag, *([str(tmp_path / "published")] if flag == "--publish" else [])])
+        assert f"--out {out} holds no bench (no bench.json)" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["report.md"]  # no lock, no bench.json, no figures
+    assert (out / "report.md").read_text() == "# my notes\n"
+    assert not (tmp_path / "published").exists()
+    # What is allowed: an empty folder, a missing one, and a bench's folder with its runs (it resumes).
+    (tmp_path / "empty").mkdir()
+    for folder in (tmp_path / "empty", tmp_path / "missing"):
+        prepare_out(folder, make_bench_config("smoke"))
+        assert (folder / "bench.json").exists()
+        (folder / "report.md").write_text("the bench's report\n")
+        prepare_out(folder, make_bench_config("smoke"))

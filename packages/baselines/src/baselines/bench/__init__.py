@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ai_agent.config import ANY_VALUE, changed_settings, describe_changes
-from ai_agent.files import atomic_write_text, hold_folder
+from ai_agent.files import LOCK_FILE, LOCK_OWNER_FILE, atomic_write_text, hold_folder
 from baselines.bench.executor import available_cores, execute
 from baselines.bench.report import write_report
 from baselines.config import BenchConfig, validate
@@ -49,7 +49,20 @@ class BenchResult:
 
 
 def create_out(out: Path) -> None:
-    """Create the bench folder ``out`` if it is missing; a ValueError names it when it cannot be written."""
+    """Create the bench folder ``out`` if it is missing; a ValueError names it when it cannot be written or
+    when it holds files but no bench (no ``bench.json``): the bench would write its report, command and
+    figures over them. An empty folder, a missing one and a bench's folder (which resumes) are allowed."""
+    if out.is_dir() and not (out / "bench.json").exists():
+        # The folder lock is no content: a bench that another process holds gets FolderInUseError instead.
+        held = (LOCK_FILE, LOCK_OWNER_FILE)
+        found = sorted(p.name for p in out.iterdir() if p.name not in held)
+        if found:
+            shown = ", ".join(found[:5]) + (f" and {len(found) - 5} more" if len(found) > 5 else "")
+            raise ValueError(
+                f"the output folder {str(out)!r} holds files but no bench (no bench.json; it holds {shown}): "
+                "the bench would write report.md, command.txt and figures/ over them. Choose a missing or empty "
+                "folder, or the folder of a bench to resume it"
+            )
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -104,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
 
             if not out.is_dir():
                 raise ValueError(f"--out {out} does not exist: there is no bench to report on")
+            if not (out / "bench.json").exists():
+                raise ValueError(
+                    f"--out {out} holds no bench (no bench.json): --report-only and --publish rewrite the report "
+                    "of a bench's folder (the --out of python -m baselines.bench)"
+                )
             # Without --preset, the title of the bench's own command (a smoke bench stays "smoke").
             report = write_report(out, title=args.preset or _recorded_preset(out))
             print(report if args.publish is None else publish(out, args.publish))
