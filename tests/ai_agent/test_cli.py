@@ -125,3 +125,27 @@ def test_torch_threads_restores_the_setting_after_an_error_and_names_a_bad_count
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_an_unknown_set_key_gets_the_closest_key_and_its_section_s_keys_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    base = ["train", "--env", "Pendulum-v1", "--out", str(tmp_path / "run")]
+    with pytest.raises(SystemExit) as stopped:
+        main([*base, "--set", "planner.iteration=3"])
+    assert stopped.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "unknown config key 'planner.iteration'; did you mean 'planner.iterations'?" in last, last
+    assert "The keys of planner: planner.{horizon, candidates, elites, iterations," in last, last
+    assert "model." not in last and "objective." not in last  # the other sections' keys are not listed
+    assert "(python -m ai_agent train --help lists every key with its default)" in last
+    # An unknown section: the closest key, if one is close, then the top-level keys and the sections.
+    for key, expected in (
+        ("plannr.iterations", "unknown config key 'plannr.iterations'; did you mean 'planner.iterations'? The keys:"),
+        ("xyz", "unknown config key 'xyz'; the keys: random_episodes, seed, device, model.*, training.*, planner.*"),
+    ):
+        with pytest.raises(SystemExit):
+            main([*base, "--set", f"{key}=3"])
+        last = capsys.readouterr().err.strip().splitlines()[-1]
+        assert expected in last, last
+    assert not (tmp_path / "run").exists()

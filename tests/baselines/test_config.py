@@ -46,7 +46,8 @@ def test_config_round_trips_through_a_dict() -> None:
     ("preset", "overrides", "message"),
     [
         ("fastest", [], "unknown preset 'fastest'; allowed: smoke, default, long, paper"),
-        ("smoke", ["episode=3"], "unknown bench key 'episode'; allowed: seeds, episodes"),
+        ("smoke", ["episode=3"], "unknown bench key 'episode'; did you mean 'episodes'? The keys: seeds, episodes"),
+        ("smoke", ["sac.gama=0.9"], "did you mean 'sac.gamma'? The keys of sac: sac.{learning_rate, buffer_size"),
         ("smoke", ["episodes=three"], "episodes must be an integer, got 'three'"),
         ("smoke", ["episodes=0"], "episodes must be >= 1, got 0"),
         ("smoke", ["agent.planner.iteration=3"], "unknown config key 'planner.iteration'"),

@@ -343,17 +343,48 @@ def describe_changes(differ: list[tuple[str, Any, Any]], most: int = 6) -> str:
     return shown + (f" and {len(differ) - most} more" if len(differ) > most else "")
 
 
+KEYS_LISTED = "python -m ai_agent train --help lists every key with its default"
+"""Where an unknown agent key's error sends the user for the full list."""
+
+
+def unknown_key(key: str, keys: list[str], noun: str = "config key", listed: str = KEYS_LISTED) -> str:
+    """The error for a ``--set`` key that is not one of ``keys``: the closest key, if one is close, and the
+    keys of the section it names (``planner.``), else the top-level keys and the sections; ``listed`` says
+    where the full list is.
+
+    ``unknown config key 'planner.iteration'; did you mean 'planner.iterations'? The keys of planner:
+    planner.{horizon, candidates, ...} (...)``
+    """
+    import difflib
+
+    section, _, name = key.rpartition(".")
+    in_section = [k[len(section) + 1 :] for k in keys if section and k.startswith(section + ".")]
+    # Within a known section the name alone is compared: the section's prefix would make any name look close.
+    if in_section:
+        close = [f"{section}.{k}" for k in difflib.get_close_matches(name, in_section, n=1)]
+    else:
+        close = difflib.get_close_matches(key, keys, n=1)
+    message = f"unknown {noun} {key!r}" + (f"; did you mean {close[0]!r}? The" if close else "; the")
+    if in_section:
+        message += f" keys of {section}: {section}.{{{', '.join(in_section)}}}"
+    else:
+        top = [k for k in keys if "." not in k]
+        sections = list(dict.fromkeys(k.split(".")[0] + ".*" for k in keys if "." in k))
+        message += f" keys: {', '.join([*top, *sections])}"
+    return f"{message} ({listed})"
+
+
 def _set(config: Any, key: str, value: Any) -> None:
     target = config
     parts = key.split(".")
     for part in parts[:-1]:
         if not dataclasses.is_dataclass(target) or part not in {f.name for f in dataclasses.fields(target)}:
-            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(all_keys(config))}")
+            raise ValueError(unknown_key(key, all_keys(config)))
         target = getattr(target, part)
     fields = {f.name: f for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else {}
     name = parts[-1]
     if name not in fields or dataclasses.is_dataclass(getattr(target, name)):
-        raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(all_keys(config))}")
+        raise ValueError(unknown_key(key, all_keys(config)))
     hint = typing.get_type_hints(type(target))[name]
     setattr(target, name, _coerce(key, value, hint))
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ai_agent.config import PRESETS as AGENT_PRESETS
-from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config
+from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config, unknown_key
 
 __all__ = [
     "AGENTS",
@@ -256,9 +256,8 @@ def make_bench_config(preset: str = "default", overrides: list[str] | None = Non
         except ValueError as e:
             if "unknown config key" in str(e):
                 allowed = [k for k in all_keys(config) if k not in ("tasks", "agents", "agent")]
-                raise ValueError(
-                    f"unknown bench key {key!r}; allowed: {', '.join(allowed)}, or agent.KEY for the MPC agents"
-                ) from None
+                listed = "agent.KEY for the MPC agents; python -m baselines.bench --help lists every key"
+                raise ValueError(unknown_key(key, allowed, "bench key", listed)) from None
             raise
     validate(config)
     return config
