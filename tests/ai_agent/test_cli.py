@@ -149,3 +149,33 @@ def test_an_unknown_set_key_gets_the_closest_key_and_its_section_s_keys_only(
         last = capsys.readouterr().err.strip().splitlines()[-1]
         assert expected in last, last
     assert not (tmp_path / "run").exists()
+
+
+def test_an_env_given_as_module_colon_id_imports_its_module_and_resolves(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import ai_agent.cli
+    from ai_agent.cli import env_spec
+
+    (tmp_path / "registers_a_line.py").write_text(
+        "import gymnasium as gym\n"
+        "from tests.ai_agent.toy_env import LineEnv\n"
+        "gym.register('AiAgentTestColonLine-v0', entry_point=LineEnv, max_episode_steps=5)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "AiAgentTestColonLine-v0" not in gym.registry
+    try:
+        assert env_spec("registers_a_line:AiAgentTestColonLine-v0").id == "AiAgentTestColonLine-v0"
+    finally:
+        gym.registry.pop("AiAgentTestColonLine-v0", None)
+    # The tilted task in the same form: train accepts it, builds its env and agent once, and would train on it.
+    trained: list[str] = []
+    monkeypatch.setattr(ai_agent.cli, "_train", lambda args, run_config, config: trained.append(run_config.env_id) or 0)
+    argv = ["train", "--env", "tilted_envs:TiltedPushing-v0", "--out", str(tmp_path / "run"), "--episodes", "1"]
+    assert main(argv) == 0 and trained == ["tilted_envs:TiltedPushing-v0"]
+    with pytest.raises(SystemExit):
+        main(["train", "--env", "no_such_module:Line-v0", "--out", str(tmp_path / "bad")])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--env 'no_such_module:Line-v0': its module 'no_such_module' cannot be imported" in last, last
+    with pytest.raises(ValueError, match="'tilted_envs:NoSuchTask-v0' is not a registered Gymnasium id"):
+        env_spec("tilted_envs:NoSuchTask-v0")

@@ -75,7 +75,11 @@ def _parser() -> argparse.ArgumentParser:
         epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    train.add_argument("--env", required=True, help="any registered id with Box spaces, e.g. Pendulum-v1")
+    train.add_argument(
+        "--env",
+        required=True,
+        help="any registered id with Box spaces, e.g. Pendulum-v1, or module:Id, e.g. tilted_envs:TiltedPushing-v0",
+    )
     train.add_argument("--episodes", type=positive_int, default=15)
     train.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help="default: %(default)s")
     train.add_argument("--agent", default="ai", choices=AGENTS, help="non-intrinsic: information term off")
@@ -166,6 +170,25 @@ def _checkpoint_and_env(path: Path) -> tuple[Path, str | None]:
     return agent_file, env_id
 
 
+def env_spec(env_id: str) -> gym.envs.registration.EnvSpec:
+    """The spec of ``env_id`` as ``gym.make`` finds it: a registered id, or Gymnasium's ``module:EnvId`` form
+    (``tilted_envs:TiltedPushing-v0``), whose module is imported first to register the env.
+
+    Raises ValueError naming the id, and the module where it cannot be imported.
+    """
+    module, _, name = env_id.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            raise ValueError(f"{env_id!r}: its module {module!r} cannot be imported ({e})") from None
+    try:
+        return gym.spec(name)
+    except gym.error.Error as e:
+        hint = " (the tilted tasks register with --import tilted_envs)" if env_id.startswith("Tilted") else ""
+        raise ValueError(f"{env_id!r} is not a registered Gymnasium id{hint} ({e})") from None
+
+
 def _import_modules(parser: argparse.ArgumentParser, modules: list[str]) -> None:
     """Import each ``--import`` module (they register envs), or the parser's one-line error naming it."""
     for module in modules:
@@ -186,9 +209,10 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if env_id is None:
         parser.error(f"no env recorded beside {checkpoint}: pass --env")
     _import_modules(parser, args.imports)
-    if env_id not in gym.registry and ":" not in env_id:
-        hint = " (the tilted tasks register with --import tilted_envs)" if env_id.startswith("Tilted") else ""
-        parser.error(f"env {env_id!r} is not a registered Gymnasium id{hint}")
+    try:
+        env_spec(env_id)
+    except ValueError as e:
+        parser.error(f"env {e}")
     if args.human and not has_display():
         parser.error("--human needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); use --record out.gif")
     with torch_threads(args.threads):
@@ -243,13 +267,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "eval":
         return _evaluate(parser, args)
     _import_modules(parser, args.imports)
-    if args.env not in gym.registry:
-        # A "module:Id" form imports the module; anything else must be registered.
-        try:
-            gym.spec(args.env)
-        except Exception as e:
-            hint = " (the tilted tasks register with --import tilted_envs)" if args.env.startswith("Tilted") else ""
-            parser.error(f"--env {args.env!r} is not a registered Gymnasium id{hint} ({e})")
+    try:
+        env_spec(args.env)
+    except ValueError as e:
+        parser.error(f"--env {e}")
     try:
         config = make_config(args.preset, args.overrides)
     except ValueError as e:
