@@ -201,6 +201,18 @@ class Agent:
         self._planning_time, self._planning_steps = 0.0, 0  # predict keeps no episode statistics
         return (action[None] if batched else action), None
 
+    def reset(self) -> None:
+        """Forget the plan of the last call: the next ``act`` or ``predict`` plans afresh, as at an episode's start.
+
+        With ``planner.warm_start`` (the ``fast`` preset's) each plan starts from the previous one shifted by a
+        step, so two calls on the same observation differ; ``end_episode`` and ``predict``'s
+        ``episode_start`` forget it too. The objective's episode state (the members' posterior weights) is
+        cleared with it. The generators go on where they are: ``evaluation_generator.manual_seed(k)`` after
+        a reset repeats an evaluation action exactly.
+        """
+        self.planner.reset()
+        self.objective.start_episode()
+
     def _replay_proposals(self, state: Tensor, generator: torch.Generator) -> Tensor | None:
         """``planner.replay_episodes``: candidates ``[M, H, A]`` in [-1, 1] from the best training episodes.
 
