@@ -125,6 +125,9 @@ def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Pa
     rate = bar.bar.format_dict["rate"] or (bar.bar.n - bar.bar.initial) / bar.bar.format_dict["elapsed"]
     assert rate > 0
     bar.close()
+    quiet = _Progress(jobs, enabled=False)  # --no-progress: the same bookkeeping on a disabled bar
+    quiet.update()
+    quiet.close()
 
 
 def test_a_folder_that_holds_files_but_no_bench_is_refused_and_left_untouched(

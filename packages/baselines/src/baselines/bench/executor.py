@@ -90,7 +90,8 @@ class _Progress:
                 lines.append(line)
         # A resumed run goes back to its last checkpoint, which can be before where its progress said it
         # was: the work it redoes is this bench's, so the start is lowered to it (or the rate goes negative).
-        self.bar.initial = min(self.bar.initial, n)
+        if not self.bar.disable:  # a disabled tqdm has no initial
+            self.bar.initial = min(self.bar.initial, n)
         self.bar.n = n
         self.bar.set_postfix_str(f"runs done {self.done}/{len(self.jobs)} | " + " | ".join(lines), refresh=False)
         self.bar.refresh()
