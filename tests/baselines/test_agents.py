@@ -188,3 +188,11 @@ def test_an_error_inside_learn_reaches_the_runner_and_the_budget_is_kept() -> No
     with pytest.raises(RuntimeError, match="trained the 60 steps it was built for"):
         short.train_episode(9)
     short.close()
+
+
+def test_sac_checkpoints_as_often_in_training_progress_as_the_mpc_agents() -> None:
+    from baselines.runner import _checkpoint_every
+
+    long = make_bench_config("long")  # checkpoint_every 5, SAC trains 3x the episodes
+    assert [_checkpoint_every(long, a) for a in ("ai", "non-intrinsic", "sac", "sac-her")] == [5, 5, 15, 15]
+    assert _checkpoint_every(make_bench_config("default"), "sac") == 10  # every episode of the MPC agents, x10

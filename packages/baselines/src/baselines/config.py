@@ -120,7 +120,8 @@ class BenchConfig:
     (``python -m baselines.information_map``'s figures and table, made inside the run with their own
     generator, so that the run itself is unchanged)."""
     checkpoint_every: int = 1
-    """Episodes between checkpoints (a resumed run redoes at most this many)."""
+    """Episodes between checkpoints of the MPC agents (a resumed run redoes at most this many); SAC's and
+    SAC + HER's are ``sac_episode_factor`` times as many (as often in training progress)."""
     gif: bool = True
     """Record one evaluation episode of seed 0 of every (task, agent) at the end of training."""
     agent_preset: str = "fast"

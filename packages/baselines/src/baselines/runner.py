@@ -160,6 +160,13 @@ def run_job(job: Job) -> dict[str, Any]:
     return {"name": job.name, "status": summary.pop("status"), **summary}
 
 
+def _checkpoint_every(config: BenchConfig, agent: str) -> int:
+    """SAC's runs checkpoint ``sac_episode_factor`` times as seldom in episodes as the MPC agents', which is
+    as often in training progress: its episodes are that many times as many and each 9-28x cheaper, and a
+    checkpoint holds its replay buffer (10.8 MB at 90,000 steps, written in 0.08-0.09 s)."""
+    return config.checkpoint_every * (config.sac_episode_factor if agent in SAC_AGENTS else 1)
+
+
 def _run(job: Job, folder: Path) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
@@ -209,7 +216,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         job.seed,
         eval_every=config.eval_every,
         eval_episodes=config.eval_episodes,
-        checkpoint_every=config.checkpoint_every,
+        checkpoint_every=_checkpoint_every(config, job.agent),
         fields=METRIC_FIELDS,
         recorders=recorders,
         progress=progress,
