@@ -14,6 +14,7 @@ from baselines.bench.report import (
     RunSummary,
     _first_success,
     _notes_section,
+    _per_seed,
     _segments_section,
     _stat,
     _visit_maps,
@@ -37,6 +38,14 @@ def test_table_cells_use_ddof_1_and_show_the_interval_from_three_seeds() -> None
     assert _stat([1.0, 3.0], ".2f") == "2.00 ± 1.41"
     assert _stat([1.0, 2.0, 3.0], ".1f") == "2.0 ± 1.0 [-0.5, 4.5]"
     assert _stat([math.nan], ".1f") == "—"
+
+
+def test_a_return_over_few_seeds_shows_each_seed_instead_of_an_interval() -> None:
+    # The long run's final evaluation returns: a t interval over them would be [-5.461, 8.844].
+    assert _per_seed([0.02946, 0.02954, 5.01612], ".3f") == "1.692 (0.029 / 0.030 / 5.016)"
+    assert _per_seed([0.5, math.nan], ".1f") == "0.5 (0.5 / —)"
+    assert _per_seed([2.0], ".1f") == "2.0"
+    assert _per_seed([math.nan], ".1f") == "—"
 
 
 def test_first_success_names_the_episodes_of_seeds_that_never_succeeded() -> None:

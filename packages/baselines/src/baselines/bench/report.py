@@ -150,6 +150,18 @@ def _stat(values: list[float], fmt: str, scale: float = 1.0) -> str:
     return text
 
 
+def _per_seed(values: list[float], fmt: str) -> str:
+    """The mean over seeds, then each seed's value: for a return whose spread over 2-3 seeds (one seed that
+    reaches the target, two that do not) makes a t interval say nothing ([-5.5, 8.8] for returns in 0-10)."""
+    finite = [v for v in values if not math.isnan(v)]
+    if not finite:
+        return "—"
+    text = format(np.mean(finite), fmt)
+    if len(values) > 1:
+        text += " (" + " / ".join("—" if math.isnan(v) else format(v, fmt) for v in values) + ")"
+    return text
+
+
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson's score interval of a binomial rate (95 % for z = 1.96): within [0, 1] even at 0 or n successes,
     where the Student-t interval of a mean over 2-3 seeds can go below 0 (NaN for no trials)."""
@@ -210,7 +222,7 @@ def table(task: str, runs: dict[tuple[str, str], list[RunSummary]]) -> str:
                     "/".join(map(str, episodes)),
                     _first_success(group),
                     _pooled_rate([r.late_successes for r in group]),
-                    _stat([r.final_eval_return for r in group], ".3f"),
+                    _per_seed([r.final_eval_return for r in group], ".3f"),
                     _stat([r.last["coverage"] for r in group], ".1f", 100.0),
                     _stat([r.rows[common - 1]["coverage"] for r in group], ".1f", 100.0),
                     _stat([r.last["max_height"] for r in group], ".3f"),
@@ -567,7 +579,8 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
 _READING = (
     "Mean ± std over seeds. *Success*: the ball was in the target zone at some step of a training episode. "
     "*Final eval return*: the mean return of the evaluation episodes after the last training episode "
-    "(information term off / deterministic SAC policy; a run cut short: its last evaluation). "
+    "(information term off / deterministic SAC policy; a run cut short: its last evaluation), the mean over "
+    "seeds and then each seed's in (parentheses). "
     "*Coverage*: fraction of the 50 × 50 grid over the table's accessible area the ball ever visited in "
     "training. *Max ball height*: the highest ball y (table frame; the target zone spans 0.135–0.185 m). "
     "*env steps/s*: training env steps over the run's wall time (planning, fitting and evaluations included). "
