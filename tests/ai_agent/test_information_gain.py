@@ -165,14 +165,16 @@ def test_identical_members_give_zero_whatever_the_posterior() -> None:
     torch.testing.assert_close(lautum_information(ll, w), torch.zeros(8, dtype=torch.float64))
 
 
-def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_it() -> None:
+@pytest.mark.parametrize("include_rewards", [True, False])
+def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_it(include_rewards: bool) -> None:
     from ai_agent.config import ModelConfig, ObjectiveConfig
     from ai_agent.models import EnsembleDynamics, gaussian_log_prob
     from ai_agent.objectives import ExpectedFreeEnergy
 
     torch.manual_seed(0)
     dynamics = EnsembleDynamics(2, 1, ModelConfig(members=3, dynamics_hidden=(8,), reward_hidden=(4,), fixed_std=0.1))
-    objective = ExpectedFreeEnergy(dynamics, ObjectiveConfig(), torch.tensor([-1.0]), torch.tensor([1.0]))
+    config = ObjectiveConfig(include_rewards=include_rewards)
+    objective = ExpectedFreeEnergy(dynamics, config, torch.tensor([-1.0]), torch.tensor([1.0]))
     state, action, reward = torch.tensor([0.1, -0.2]), torch.tensor([0.5]), torch.tensor([0.0])
     mean, std = dynamics.predict(state.view(1, 1, -1), action.view(1, 1, -1))
     r_mean, _ = dynamics.predict_reward(mean[1:2], action.view(1, 1, -1))
@@ -182,7 +184,11 @@ def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_
         objective.observe(state, action, reward, next_state)
         r_m, r_s = dynamics.predict_reward(next_state.view(1, 1, -1), action.view(1, 1, -1))
         step = gaussian_log_prob(next_state.view(1, 1, -1), mean, std).sum(dim=(-1, -2))
-        step = step + gaussian_log_prob(reward.view(1, 1, -1), r_m, r_s).sum(dim=(-1, -2))
+        reward_term = gaussian_log_prob(reward.view(1, 1, -1), r_m, r_s).sum(dim=(-1, -2))
+        # The reward is evidence about the members only where the information gain counts it.
+        assert float(reward_term.max() - reward_term.min()) > 0.1  # the members' reward heads disagree
+        if include_rewards:
+            step = step + reward_term
         expected = expected + step.view(-1)
     # Shifted so that the best member sits at 0; the others lie below by their log-likelihood gaps.
     torch.testing.assert_close(objective.posterior_log_weights, expected - expected.max())

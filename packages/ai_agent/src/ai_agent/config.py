@@ -183,7 +183,8 @@ class ObjectiveConfig:
     posterior: bool = True
     """Add the within-episode posterior log-weights of the members."""
     include_rewards: bool = True
-    """Score the predicted rewards as well as the states in the information gain."""
+    """Score the predicted rewards as well as the states in the information gain, and count the observed
+    rewards in the within-episode posterior (False: the states alone in both)."""
     dimension_scale: Literal["none", "running"] = "none"
     """How the pairwise estimators weigh the observation's dimensions: ``none``, as the distance does (the
     dimensions the members always disagree on most dominate: on the tilted tasks the finger's rows carry

@@ -164,12 +164,18 @@ class ExpectedFreeEnergy:
 
     @torch.no_grad()
     def observe(self, state: Tensor, action: Tensor, reward: Tensor, next_state: Tensor) -> None:
-        """Accumulate the real transition's (unclamped) log-likelihood under each member."""
+        """Accumulate the real transition's (unclamped) log-likelihood under each member.
+
+        The reward counts as the information gain counts it: with ``include_rewards=False`` the information
+        is about the transition ensemble alone, so the posterior over which member is right is conditioned
+        on the observed states alone too (the reward ensemble is a separate network per member, and its fit
+        to the observed rewards says nothing about which transition model is right)."""
         s, a, s2, r = (x.view(1, 1, -1) for x in (state, action, next_state, reward))
         mean, std = self.dynamics.predict(s, a)
         log_lik = gaussian_log_prob(s2, mean, std).sum(dim=(-1, -2))
-        r_mean, r_std = self.dynamics.predict_reward(s2, a)
-        log_lik = log_lik + gaussian_log_prob(r, r_mean, r_std).sum(dim=(-1, -2))
+        if self.config.include_rewards:
+            r_mean, r_std = self.dynamics.predict_reward(s2, a)
+            log_lik = log_lik + gaussian_log_prob(r, r_mean, r_std).sum(dim=(-1, -2))
         self.posterior_log_weights += log_lik.view(-1)
         self.posterior_log_weights -= self.posterior_log_weights.max()
 
