@@ -216,3 +216,30 @@ def test_the_adaptive_reward_weight(mode: str, episodes: list[list[float]], expe
     for rewards in episodes:
         objective.update_reward_weight(rewards)
     assert objective.reward_weight == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("mode", ["max", "avg"])
+def test_the_adaptive_weight_s_statistics_go_on_from_a_saved_state(mode: str) -> None:
+    from ai_agent.config import ModelConfig, ObjectiveConfig
+    from ai_agent.models import EnsembleDynamics
+    from ai_agent.objectives import ExpectedFreeEnergy
+
+    dynamics = EnsembleDynamics(2, 1, ModelConfig(members=2, dynamics_hidden=(4,), reward_hidden=(4,)))
+    config = ObjectiveConfig(reward_weight=10.0, adaptive_weight=mode, adaptive_scale=2.0, adaptive_gain=0.5)  # type: ignore[arg-type]
+
+    def objective() -> ExpectedFreeEnergy:
+        return ExpectedFreeEnergy(dynamics, config, torch.tensor([-1.0]), torch.tensor([1.0]))
+
+    straight, saved = objective(), objective()
+    for episode in ([0.0, 3.0], [1.0]):
+        straight.update_reward_weight(episode)
+    saved.update_reward_weight([0.0, 3.0])
+    state = saved.state_dict()
+    # A checkpoint written before the running dimension scale existed has no entry for it.
+    del state["dimension_scale"]
+    restored = objective()
+    restored.load_state_dict(state)
+    assert restored.reward_weight == saved.reward_weight != 10.0 and restored.dimension_scale is None
+    restored.update_reward_weight([1.0])  # only the statistics make the next weight what it would have been
+    assert restored.reward_weight == straight.reward_weight
+    assert restored.state_dict() == straight.state_dict()

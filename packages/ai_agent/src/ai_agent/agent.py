@@ -400,12 +400,7 @@ class Agent:
             ),
             "buffer": self.buffer.state_dict() if training_state else self._replayed_episodes().state_dict(),
             "cache": cache,
-            "objective": {
-                "reward_weight": float(self.objective.reward_weight),
-                "reward_max": float(self.objective._reward_max),
-                "reward_avg": float(self.objective._reward_avg),
-                "dimension_scale": self.objective.dimension_scale,
-            },
+            "objective": self.objective.state_dict(),
             "episodes_seen": self.episodes_seen,
             "evaluation_rng": self.evaluation_generator.get_state(),
         }
@@ -453,14 +448,7 @@ class Agent:
             if cache["states"] is None:
                 cache["states"] = self._planned_observations()
             self.planner.cache.load_state_dict(cache)
-        o = state["objective"]
-        self.objective.reward_weight, self.objective._reward_max, self.objective._reward_avg = (
-            o["reward_weight"],
-            o["reward_max"],
-            o["reward_avg"],
-        )
-        scale = o.get("dimension_scale")  # absent from checkpoints made before it existed
-        self.objective.dimension_scale = None if scale is None else scale.to(self.device)
+        self.objective.load_state_dict(state["objective"])
         self.episodes_seen = int(state["episodes_seen"])
         if training_state:
             self.generator.set_state(state["torch_rng"])

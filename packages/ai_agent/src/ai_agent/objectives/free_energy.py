@@ -8,6 +8,8 @@ In evaluation, and for the non-intrinsic agent, the value is R alone and IG is n
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import Tensor
 
@@ -161,6 +163,28 @@ class ExpectedFreeEnergy:
             for r in episode_rewards:
                 self._reward_avg += c.adaptive_gain * (r - self._reward_avg)
             self.reward_weight = c.reward_weight + c.adaptive_scale * self._reward_avg
+
+    def state_dict(self) -> dict[str, Any]:
+        """What the objective carries from episode to episode, as plain values and tensors (a checkpoint's
+        ``objective`` entry): the reward weight w, the adaptive weight's statistics (``reward_max``, the
+        largest reward so far, -inf before any; ``reward_avg``, the running mean) and the ``running``
+        dimension scale (None before the first planned step). The within-episode posterior is not part of it:
+        it restarts with every episode."""
+        return {
+            "reward_weight": float(self.reward_weight),
+            "reward_max": float(self._reward_max),
+            "reward_avg": float(self._reward_avg),
+            "dimension_scale": self.dimension_scale,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore ``state_dict``'s values; a state without ``dimension_scale`` (a checkpoint written before
+        the scale existed) leaves it unset, as such a run had it."""
+        self.reward_weight = float(state["reward_weight"])
+        self._reward_max = float(state["reward_max"])
+        self._reward_avg = float(state["reward_avg"])
+        scale = state.get("dimension_scale")
+        self.dimension_scale = None if scale is None else scale.to(self.action_low.device)
 
     @torch.no_grad()
     def observe(self, state: Tensor, action: Tensor, reward: Tensor, next_state: Tensor) -> None:
