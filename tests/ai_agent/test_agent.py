@@ -52,13 +52,27 @@ def test_extrinsic_agent_learns_the_toy_task(tmp_path: Path) -> None:
     rows = run(RunConfig(ENV_ID, episodes=5, out=tmp_path, eval_every=2), small_config())
     assert rows[0]["return"] < -6  # the random first episode
     assert max(r["return"] for r in rows[2:]) > -4.0, [round(r["return"], 2) for r in rows]
+    assert all(math.isnan(r["information_gain_mean"]) for r in rows)  # the twin never computes it
 
 
 def test_intrinsic_agent_runs_and_reports_information_gain(tmp_path: Path) -> None:
-    rows = run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2), small_config(intrinsic=True))
+    config = small_config(intrinsic=True)
+    rows = run(RunConfig(ENV_ID, episodes=3, out=tmp_path, eval_every=2), config)
     assert len(rows) == 3 and not math.isnan(rows[1]["eval_return"])
     assert all(math.isfinite(r["return"]) for r in rows)
     assert (tmp_path / "config.json").exists() and list((tmp_path / "tensorboard").iterdir())
+    gains = ("information_gain_first", "information_gain_mean", "information_gain_max")
+    assert all(math.isnan(rows[0][k]) for k in gains)  # the random first episode plans nothing
+    # The leave-one-out estimate of a planned step lies between 0 (members that agree) and what the floor
+    # allows: per step and dimension of (state, reward), a member's own log-density at most at its peak
+    # -log(sigma sqrt(2 pi)), any other member's at least at the clamp.
+    sigma, clamp = config.model.fixed_std, config.objective.log_likelihood_clamp
+    assert sigma is not None and clamp is not None
+    peak = -math.log(sigma * math.sqrt(2 * math.pi))
+    ceiling = config.planner.horizon * (2 + 1) * (peak - clamp)  # the toy's state is (x, v)
+    for row in rows[1:]:
+        first, mean, top = (row[k] for k in gains)
+        assert 0 < first <= top <= ceiling and 0 < mean <= top, row
 
 
 def _strip(rows: list[dict[str, float]]) -> list[dict[str, float]]:
