@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
 
 import pytest
 
-from ai_agent.config import AgentConfig, describe_keys, field_docs, make_config
+from ai_agent.config import AgentConfig, all_keys, describe_keys, field_docs, make_config
 from baselines.config import BenchConfig, HERConfig, SACConfig, make_bench_config
 
 
@@ -29,21 +30,36 @@ def test_every_config_field_has_a_docstring(root: type) -> None:
         assert not missing, f"{cls.__name__} fields without a docstring: {missing}"
 
 
+def _documented_keys(help_text: str) -> dict[str, str]:
+    """The ``--set`` keys a --help lists after its "--set keys" heading (``  key = default: doc``), with their docs."""
+    section = help_text[help_text.index("--set keys") :]
+    lines = re.findall(r"^  ([a-z_][\w.]*) = (.*)$", section, flags=re.MULTILINE)
+    return {key: rest.split(": ", 1)[1] if ": " in rest else "" for key, rest in lines}
+
+
 def test_help_lists_every_key_with_its_default_and_doc() -> None:
     agent = subprocess.run(
         [sys.executable, "-m", "ai_agent", "train", "--help"], capture_output=True, text=True, check=True
     ).stdout
-    for line in describe_keys(make_config("fast")):
-        assert line.split(":")[0].strip() in agent
+    # Every key of the agent's config is listed with a doc, and every listed key is one.
+    documented = _documented_keys(agent)
+    assert set(documented) == set(all_keys(make_config("fast")))
+    assert all(documented.values()), [k for k, doc in documented.items() if not doc]
+    for line in describe_keys(make_config("fast")):  # with the fast preset's value
+        assert line in agent
     assert "objective.reward_weight = 1000000.0: w in" in agent
     bench = subprocess.run(
         [sys.executable, "-m", "baselines.bench", "--help"], capture_output=True, text=True, check=True
     ).stdout
+    # The bench lists its keys but the three with options of their own (--tasks, --agents, agent.KEY).
+    documented = _documented_keys(bench)
+    config = make_bench_config("default")
+    assert set(documented) == set(all_keys(config)) - {"tasks", "agents", "agent"}
+    assert all(documented.values()), [k for k, doc in documented.items() if not doc]
     for key in ("eval_episodes = 5", "sac.learning_starts = 1000", "sac_her.n_sampled_goal = 4", "agent.KEY"):
         assert key in bench
     assert "non_intrinsic_actions = 'sample'" in bench
     assert "information_maps = ()" in bench
-    assert len(describe_keys(make_bench_config("default"))) == 39
 
 
 def test_make_config_defaults_to_the_fast_preset_as_the_agent_and_the_cli_do() -> None:
