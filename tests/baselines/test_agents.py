@@ -107,13 +107,27 @@ def test_deterministic_evaluation_does_not_disturb_training() -> None:
 
 
 def test_mpc_trainer_records_positions_and_renders() -> None:
-    config = make_bench_config("smoke")
+    # Three random episodes and up to 90 gradient steps: enough for the model to have learned something.
+    config = make_bench_config("smoke", ["agent.random_episodes=3", "agent.training.max_steps=90"])
     learner = MPCLearner(TASK, agent_config(config, "ai", 0), render_size=64)
     result = learner.train_episode(0)
     assert result.steps == 30 and len(result.infos) == 30
     assert np.asarray(result.infos[0]["ball_position"]).shape == (2,)
-    second = learner.train_episode(1)  # the model trained on episode 0 predicts episode 1 before training on it
-    assert all(0 < second.stats[k] < 1.0 for k in ("model_error_1step_m", "model_error_horizon_m"))  # metres
+    for seed in (1, 2):
+        learner.train_episode(seed)
+    planned = learner.train_episode(3)  # the model fitted to episodes 0-2 predicts episode 3 before training on it
+    # The ball errors in metres, against the error of predicting that the ball stays where it is (from the
+    # recorded positions, in metres, over one step and over the planning horizon). Measured at seed 0: one step
+    # 0.010 m (the ball moves 0.019 m a step), horizon 0.025 m (0.071 m); untrained networks in the same
+    # place got 0.96 and 0.95 of the ball's own motion, and reading the errors in normalized units instead of
+    # metres multiplies them by ~4 (the half-extents are 0.23 and 0.265 m). A 0.46 x 0.53 m table bounds
+    # neither well: the ball moves about 2 cm a step.
+    ball = np.array([info["ball_position"] for info in planned.infos])
+    h = learner.agent.config.planner.horizon
+    still_1 = float(np.sqrt(np.mean(np.sum((ball[1:] - ball[:-1]) ** 2, axis=1))))
+    still_h = float(np.sqrt(np.mean(np.sum((ball[h:] - ball[:-h]) ** 2, axis=1))))
+    assert 0 < planned.stats["model_error_1step_m"] < 0.7 * still_1, (planned.stats, still_1)
+    assert 0 < planned.stats["model_error_horizon_m"] < 0.7 * still_h, (planned.stats, still_h)
     shown = learner.evaluate(5, render=True)
     assert len(shown.frames) == 30 and shown.frames[0].shape == (64, 64, 3)
     assert shown.stats["planning_hz"] > 0
