@@ -36,6 +36,18 @@ def test_mpc_agents_differ_only_in_the_information_term_and_the_baseline_s_actio
         make_bench_config("default", ["non_intrinsic_actions=noise"])
 
 
+def test_each_task_trains_for_its_own_budget_and_an_unknown_task_is_named() -> None:
+    config = make_bench_config("default", ["episodes=7", "maze_episodes=11", "sac_episode_factor=3"])
+    assert config.episodes_for("TiltedPushing-v0", "ai") == 7
+    assert config.episodes_for("TiltedPushingMaze-v0", "non-intrinsic") == 11
+    assert config.episodes_for("TiltedPushingMaze-v0", "sac") == 33
+    assert config.episodes_for("TiltedPushingMaze-v0", "sac-her", base=5) == 15  # --until 5
+    # A task whose id merely contains "Maze" is not the Maze: no budget is guessed from a name.
+    for task in ("TiltedPushingMazeGoal-v0", "Pendulum-v1"):
+        with pytest.raises(ValueError, match=f"unknown task '{task}'; allowed: TiltedPushing-v0, TiltedPushingMaze-v0"):
+            config.episodes_for(task, "ai")
+
+
 def test_config_round_trips_through_a_dict() -> None:
     config = make_bench_config("smoke", ["sac.net_arch=[16, 16]", "episodes=7"])
     again = BenchConfig.from_dict(config.to_dict())

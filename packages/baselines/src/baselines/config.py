@@ -18,6 +18,7 @@ from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config
 
 __all__ = [
     "AGENTS",
+    "EPISODE_BUDGETS",
     "GOAL_SELECTION_STRATEGIES",
     "PRESETS",
     "TASKS",
@@ -28,7 +29,9 @@ __all__ = [
     "make_bench_config",
 ]
 
-TASKS = ("TiltedPushing-v0", "TiltedPushingMaze-v0")
+EPISODE_BUDGETS = {"TiltedPushing-v0": "episodes", "TiltedPushingMaze-v0": "maze_episodes"}
+"""The :class:`BenchConfig` field that holds each task's training episodes for the MPC agents."""
+TASKS = tuple(EPISODE_BUDGETS)
 AGENTS = ("ai", "non-intrinsic", "sac", "sac-her")
 """``ai``: expected free energy with the information gain; ``non-intrinsic``: the same agent with the
 information term off; ``sac``: stable-baselines3's Soft Actor-Critic; ``sac-her``: SAC with Hindsight
@@ -137,10 +140,13 @@ class BenchConfig:
     """SAC + HER's hyperparameters (``sac_her.KEY=VALUE``)."""
 
     def episodes_for(self, task: str, agent: str, base: int | None = None) -> int:
-        """The training episodes of ``agent`` on ``task``: its budget, or with ``base`` the episodes that
-        correspond to ``base`` MPC-agent episodes (SAC's are ``sac_episode_factor`` times as many)."""
+        """The training episodes of ``agent`` on ``task``: its budget (``EPISODE_BUDGETS`` names the field),
+        or with ``base`` the episodes that correspond to ``base`` MPC-agent episodes (SAC's are
+        ``sac_episode_factor`` times as many). Raises ValueError for a task the bench does not know."""
+        if task not in EPISODE_BUDGETS:
+            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(TASKS)}")
         if base is None:
-            base = self.maze_episodes if "Maze" in task else self.episodes
+            base = getattr(self, EPISODE_BUDGETS[task])
         return base * self.sac_episode_factor if agent in SAC_AGENTS else base
 
     def to_dict(self) -> dict[str, Any]:
