@@ -116,3 +116,20 @@ def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Pa
     # Half of ai's way to its pause, and the paused SAC run (a run counts as done once its result is back).
     assert bar.bar.initial == pytest.approx(0.5 * ai.cost + 0.99 * sac.cost)
     bar.close()
+
+
+def test_jobs_are_weighed_by_the_per_episode_wall_time_docs_bench_md_measured(tmp_path: Path) -> None:
+    import re
+
+    # docs/bench.md's tables (one per task): agent, episodes, ..., wall (min) as the last column.
+    names = {"active inference": "ai", "non-intrinsic MPC": "non-intrinsic", "SAC": "sac", "SAC + HER": "sac-her"}
+    measured: dict[str, list[float]] = {}
+    for row in re.findall(r"^\| (.+?) \| (\d+) \|.*\| ([\d.]+) \|$", (ROOT / "docs" / "bench.md").read_text(), re.M):
+        if row[0] in names:
+            measured.setdefault(names[row[0]], []).append(float(row[2]) * 60 / int(row[1]))
+    assert {len(v) for v in measured.values()} == {2} and len(measured) == 4  # both tasks, every agent
+    jobs = make_jobs(make_bench_config("default"), tmp_path, threads=1)
+    for job in jobs:
+        per_episode = sum(measured[job.agent]) / 2
+        assert job.cost / job.stop == pytest.approx(per_episode, rel=0.02), (job.agent, per_episode)
+    assert [j.cost for j in jobs] == sorted((j.cost for j in jobs), reverse=True)  # the longest first

@@ -108,8 +108,8 @@ class BenchConfig:
     maze_episodes: int = 40
     """Training episodes of the MPC agents on TiltedPushingMaze-v0."""
     sac_episode_factor: int = 10
-    """SAC and SAC + HER train this many times as many episodes (their episodes cost about 9-28x less wall
-    time than the MPC agents': the bench's cost table, 28 for ai and 9.5 for non-intrinsic against 1 for SAC)."""
+    """SAC and SAC + HER train this many times as many episodes (their episodes cost 12-34x less wall time
+    than the MPC agents' in the default bench of docs/bench.md)."""
     eval_every: int = 10
     """Evaluate (information term off / deterministic SAC policy) before every eval_every-th episode."""
     eval_episodes: int = 5

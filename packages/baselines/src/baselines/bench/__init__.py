@@ -21,8 +21,11 @@ from baselines.runner import DEVICES, Job
 
 __all__ = ["BenchResult", "available_cores", "create_out", "make_jobs", "prepare_out", "run_bench"]
 
-# Rough wall time of an episode relative to SAC's (measured on the default preset, 1 thread per job).
-_COST = {"ai": 28.0, "non-intrinsic": 9.5, "sac": 1.0, "sac-her": 1.3}
+# Seconds per training episode of each agent, evaluations included: the default bench of docs/bench.md
+# (2 jobs at a time, 1 torch thread each), its "wall (min)" column per episode, averaged over the two tasks.
+# Only the ratios matter: a job's cost (this times its episodes) orders the queue, longest first, and
+# weighs the job in the progress bar's ETA.
+_COST = {"ai": 19.7, "non-intrinsic": 8.0, "sac": 0.65, "sac-her": 0.62}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
 # The episode budgets: a bench may be re-run with larger ones (its runs go on from their last episode, as
