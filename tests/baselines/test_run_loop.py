@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -12,13 +13,49 @@ import pytest
 import torch
 
 import tilted_envs  # noqa: F401  (registers the tasks)
-from ai_agent.episodes import PolicyLearner
+from ai_agent.episodes import EpisodeResult, StepCallback, rollout
 from ai_agent.loop import find_checkpoint, read_metrics, run_loop
 from baselines.coverage import VisitationGrid, VisitationRecorder
 from baselines.runner import METRIC_FIELDS, TIMING_FIELDS
 from tilted_envs.scripted import ScriptedPusher
 
 TASK = "TiltedPushing-v0"
+
+
+class PolicyLearner:
+    """A fixed ``policy(observation) -> action`` as a learner that learns nothing (the run loop's smallest
+    learner): training and evaluation episodes are the same, and a checkpoint holds no files of its own."""
+
+    random_episodes = 0
+
+    def __init__(self, env: gym.Env, policy: Callable[[Any], Any]) -> None:
+        self.env, self.policy = env, policy
+
+    def train_episode(self, seed: int, on_step: StepCallback | None = None) -> EpisodeResult:
+        return self.evaluate(seed, on_step=on_step)
+
+    def evaluate(self, seed: int, render: bool = False, on_step: StepCallback | None = None) -> EpisodeResult:
+        reset = getattr(self.policy, "reset", None)
+        if callable(reset):
+            reset()
+        infos: list[dict[str, Any]] = []
+
+        def record(info: dict[str, Any]) -> None:
+            infos.append(info)
+            if on_step is not None:
+                on_step(info)
+
+        ret, success, steps = rollout(self.env, self.policy, seed, on_step=record)
+        return EpisodeResult(ret, success, steps, {}, infos)
+
+    def save(self, folder: Path) -> None:
+        pass
+
+    def load(self, folder: Path) -> None:
+        pass
+
+    def close(self) -> None:
+        self.env.close()
 
 
 def _scripted(folder: Path, episodes: int) -> list[dict[str, Any]]:

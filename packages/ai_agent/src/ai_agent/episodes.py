@@ -2,8 +2,7 @@
 
 ``rollout`` plays one episode of any ``policy(observation) -> action``; every agent's episodes go through
 it (ours, SAC's evaluations, a scripted controller). A :class:`Learner` is what ``ai_agent.loop.run_loop``
-trains, evaluates and checkpoints: :class:`AgentLearner` is this package's agent on an env,
-:class:`PolicyLearner` a fixed policy (nothing to learn: a scripted controller, a random policy), and the
+trains, evaluates and checkpoints: :class:`AgentLearner` is this package's agent on an env, and the
 bench's SAC learner is another.
 """
 
@@ -28,7 +27,6 @@ __all__ = [
     "AgentLearner",
     "EpisodeResult",
     "Learner",
-    "PolicyLearner",
     "StepCallback",
     "evaluation_seeds",
     "rollout",
@@ -226,41 +224,6 @@ class AgentLearner:
 
     def load(self, folder: Path) -> None:
         self.agent = Agent.load(folder / AGENT_FILE, device=self.agent.config.device)
-
-    def close(self) -> None:
-        self.env.close()
-
-
-class PolicyLearner:
-    """A fixed ``policy(observation) -> action`` (a scripted controller, a random policy) as a learner that
-    learns nothing: training and evaluation episodes are the same, and a checkpoint holds no files.
-
-    A policy with a ``reset()`` method (e.g. a controller with waypoints) is reset before every episode.
-    """
-
-    random_episodes = 0
-
-    def __init__(self, env: gym.Env, policy: Callable[[Any], Any]) -> None:
-        self.env, self.policy = env, policy
-
-    def train_episode(self, seed: int, on_step: StepCallback | None = None) -> EpisodeResult:
-        return self.evaluate(seed, on_step=on_step)
-
-    def evaluate(self, seed: int, render: bool = False, on_step: StepCallback | None = None) -> EpisodeResult:
-        if render:
-            raise ValueError("PolicyLearner does not render; play the policy on an env with render_mode instead")
-        reset = getattr(self.policy, "reset", None)
-        if callable(reset):
-            reset()
-        infos: list[dict[str, Any]] = []
-        ret, success, steps = rollout(self.env, self.policy, seed, on_step=_recording(infos, on_step))
-        return EpisodeResult(ret, success, steps, {}, infos)
-
-    def save(self, folder: Path) -> None:
-        pass
-
-    def load(self, folder: Path) -> None:
-        pass
 
     def close(self) -> None:
         self.env.close()
