@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 
-from ai_agent import Agent, make_config
+from ai_agent import Agent, AgentConfig, make_config
 from ai_agent.loop import METRIC_FIELDS, RunConfig, read_metrics, run
 
 from .toy_env import ENV_ID
@@ -211,7 +211,7 @@ def test_agent_and_cli_share_the_default_preset() -> None:
     args = _parser().parse_args(["train", "--env", "Pendulum-v1", "--out", "x"])
     assert args.preset == DEFAULT_PRESET
     box = gym.spaces.Box(-1.0, 1.0, (2,))
-    assert Agent(box, box).config == make_config("fast")
+    assert Agent(box, box).config == make_config("fast") == AgentConfig()
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from ai_agent.config import AgentConfig, all_keys, describe_keys, field_docs, make_config
+from ai_agent.config import AgentConfig, all_keys, describe_keys, field_docs, flatten, make_config
 from baselines.config import BenchConfig, HERConfig, SACConfig, make_bench_config
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _all_dataclasses(cls: type) -> list[type]:
@@ -62,8 +66,27 @@ def test_help_lists_every_key_with_its_default_and_doc() -> None:
     assert "information_maps = ()" in bench
 
 
-def test_make_config_defaults_to_the_fast_preset_as_the_agent_and_the_cli_do() -> None:
-    assert make_config() == make_config("fast") != make_config("paper")
+def test_every_no_argument_construction_is_the_fast_preset() -> None:
+    # Agent(...) and the command line: tests/ai_agent/test_agent.py.
+    assert AgentConfig() == make_config() == make_config("fast") != make_config("paper")
+    for preset in ("fast", "paper"):
+        assert AgentConfig.from_dict(make_config(preset).to_dict()) == make_config(preset)
+
+
+RECORDS = sorted((ROOT / "results").glob("**/config.json")) + sorted((ROOT / "docs").glob("**/config.json"))
+
+
+@pytest.mark.parametrize(
+    "record", [p for p in RECORDS if "planner" in json.loads(p.read_text()).get("agent_config", {})]
+)
+def test_a_recorded_run_s_config_reads_back_as_it_was_recorded(record: Path) -> None:
+    # Whatever AgentConfig()'s defaults are, a recorded run (kept under results/ or docs/) reads back to its
+    # own values, and a key added after it was recorded to the paper preset's value, as it always has.
+    recorded = flatten(json.loads(record.read_text())["agent_config"])
+    read = flatten(json.loads(json.dumps(AgentConfig.from_dict(recorded).to_dict())))
+    assert {k: v for k, v in read.items() if k in recorded} == recorded
+    paper = flatten(json.loads(json.dumps(make_config("paper").to_dict())))
+    assert {k: v for k, v in read.items() if k not in recorded} == {k: paper[k] for k in read if k not in recorded}
 
 
 def test_changed_settings_names_each_difference_and_reads_old_records_by_their_table() -> None:

@@ -42,7 +42,7 @@ class Agent:
         observation_space: a 1-D Box.
         action_space: a 1-D Box with finite bounds.
         config: an :class:`AgentConfig` or the name of a preset (``"paper"``, ``"fast"``); default ``"fast"``,
-            the same as the command line's.
+            the same as ``AgentConfig()``, ``make_config()`` and the command line's.
     """
 
     def __init__(

@@ -66,7 +66,7 @@ class ModelConfig:
 
 @dataclass
 class TrainingConfig:
-    """Model fitting after every episode."""
+    """Model fitting after every episode (the defaults are the ``paper`` preset's)."""
 
     learning_rate: float = 1e-3
     """Adam's step size."""
@@ -86,7 +86,8 @@ class TrainingConfig:
 
 @dataclass
 class PlannerConfig:
-    """Cross-entropy method over action sequences in the [-1, 1]-scaled action space."""
+    """Cross-entropy method over action sequences in the [-1, 1]-scaled action space (the defaults are the
+    ``paper`` preset's)."""
 
     horizon: int = 20
     """Planned steps H (5 s at 4 Hz on the tilted tasks)."""
@@ -195,15 +196,40 @@ class ObjectiveConfig:
     """Step size of the ``running`` scale's exponential average, per planned training step."""
 
 
+def _fast_planner() -> PlannerConfig:
+    """The ``fast`` preset's planner: iCEM-style (see ``_fast``)."""
+    return PlannerConfig(
+        horizon=20,
+        candidates=300,
+        elites=20,
+        iterations=10,
+        population_decay=1.3,
+        warm_start=True,
+        keep_elites=0.3,
+        noise_beta=2.0,
+        proposals=100,
+    )
+
+
+def _fast_training() -> TrainingConfig:
+    """The ``fast`` preset's fitting: 150 gradient steps of 16 windows, a 5-level loss."""
+    return TrainingConfig(batch_episodes=16, max_steps=150, multi_step=5)
+
+
 @dataclass
 class AgentConfig:
-    """Everything the agent's behaviour depends on: ``--set section.field=value`` sets any of it."""
+    """Everything the agent's behaviour depends on: ``--set section.field=value`` sets any of it.
+
+    ``AgentConfig()`` is the ``fast`` preset, as are ``make_config()``, ``Agent(...)`` without a config and
+    the command line without ``--preset``; ``make_config("paper")`` gives the original's hyperparameters
+    (which are the defaults of :class:`PlannerConfig` and :class:`TrainingConfig` on their own).
+    """
 
     model: ModelConfig = field(default_factory=ModelConfig)
     """The dynamics and reward ensembles."""
-    training: TrainingConfig = field(default_factory=TrainingConfig)
+    training: TrainingConfig = field(default_factory=_fast_training)
     """Model fitting after every episode."""
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    planner: PlannerConfig = field(default_factory=_fast_planner)
     """The cross-entropy planner."""
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
     """The expected free energy the planner minimizes."""
@@ -219,14 +245,18 @@ class AgentConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> AgentConfig:
-        config = cls()
+        """A config from ``to_dict``'s (or a recorded run's) values. A key that ``data`` lacks (a setting
+        added after the record was made) takes the ``paper`` preset's value, the one such records have always
+        been read with, whatever ``AgentConfig()``'s defaults are."""
+        config = cls(training=TrainingConfig(), planner=PlannerConfig())
         for key, value in flatten(data).items():
             _set(config, key, value)
         return config
 
 
 def _paper() -> AgentConfig:
-    return AgentConfig()
+    """The original's hyperparameters (docs/agent.md, "Presets")."""
+    return AgentConfig(training=TrainingConfig(), planner=PlannerConfig())
 
 
 def _fast() -> AgentConfig:
@@ -235,22 +265,9 @@ def _fast() -> AgentConfig:
     iCEM-style: 10 iterations with a population that shrinks by 1.3 per iteration but never below 2 x the
     20 elites (300, 231, 178, ..., 48, 40, 40: 1,222 candidates instead of 6,500), colored noise, 30 % of
     the elites kept, warm start from the shifted previous plan, 100 cached-plan proposals; fitting with 150
-    gradient steps of 16 windows and a 5-level loss.
+    gradient steps of 16 windows and a 5-level loss. It is ``AgentConfig()``.
     """
-    config = AgentConfig()
-    config.planner = PlannerConfig(
-        horizon=20,
-        candidates=300,
-        elites=20,
-        iterations=10,
-        population_decay=1.3,
-        warm_start=True,
-        keep_elites=0.3,
-        noise_beta=2.0,
-        proposals=100,
-    )
-    config.training = TrainingConfig(batch_episodes=16, max_steps=150, multi_step=5)
-    return config
+    return AgentConfig()
 
 
 PRESETS = {"paper": _paper, "fast": _fast}
@@ -258,7 +275,7 @@ PRESETS = {"paper": _paper, "fast": _fast}
 
 def make_config(preset: str = "fast", overrides: list[str] | None = None) -> AgentConfig:
     """A preset's config with ``key=value`` overrides (e.g. ``planner.iterations=6``) applied; ``fast`` by
-    default, as ``Agent`` and the CLI."""
+    default, as ``AgentConfig()``, ``Agent`` and the CLI."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
     config = PRESETS[preset]()

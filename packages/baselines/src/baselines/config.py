@@ -54,7 +54,9 @@ class SACConfig:
     buffer_size: int = 1_000_000
     """Replay buffer capacity in transitions (capped at the run's length)."""
     learning_starts: int = 10_000
-    """Env steps of uniform random actions before the first gradient step."""
+    """Env steps of uniform random actions before the first gradient step (the zoo's 10,000, which the
+    ``paper`` preset keeps; the laptop presets scale it to their budgets: ``smoke`` 30, ``default`` and
+    ``long`` 1,000)."""
     batch_size: int = 256
     """Transitions per gradient step."""
     tau: float = 0.005
