@@ -165,14 +165,16 @@ def test_identical_members_give_zero_whatever_the_posterior() -> None:
     torch.testing.assert_close(lautum_information(ll, w), torch.zeros(8, dtype=torch.float64))
 
 
-def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_it() -> None:
+@pytest.mark.parametrize("include_rewards", [True, False])
+def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_it(include_rewards: bool) -> None:
     from ai_agent.config import ModelConfig, ObjectiveConfig
     from ai_agent.models import EnsembleDynamics, gaussian_log_prob
     from ai_agent.objectives import ExpectedFreeEnergy
 
     torch.manual_seed(0)
     dynamics = EnsembleDynamics(2, 1, ModelConfig(members=3, dynamics_hidden=(8,), reward_hidden=(4,), fixed_std=0.1))
-    objective = ExpectedFreeEnergy(dynamics, ObjectiveConfig(), torch.tensor([-1.0]), torch.tensor([1.0]))
+    config = ObjectiveConfig(include_rewards=include_rewards)
+    objective = ExpectedFreeEnergy(dynamics, config, torch.tensor([-1.0]), torch.tensor([1.0]))
     state, action, reward = torch.tensor([0.1, -0.2]), torch.tensor([0.5]), torch.tensor([0.0])
     mean, std = dynamics.predict(state.view(1, 1, -1), action.view(1, 1, -1))
     r_mean, _ = dynamics.predict_reward(mean[1:2], action.view(1, 1, -1))
@@ -182,7 +184,11 @@ def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_
         objective.observe(state, action, reward, next_state)
         r_m, r_s = dynamics.predict_reward(next_state.view(1, 1, -1), action.view(1, 1, -1))
         step = gaussian_log_prob(next_state.view(1, 1, -1), mean, std).sum(dim=(-1, -2))
-        step = step + gaussian_log_prob(reward.view(1, 1, -1), r_m, r_s).sum(dim=(-1, -2))
+        reward_term = gaussian_log_prob(reward.view(1, 1, -1), r_m, r_s).sum(dim=(-1, -2))
+        # The reward is evidence about the members only where the information gain counts it.
+        assert float(reward_term.max() - reward_term.min()) > 0.1  # the members' reward heads disagree
+        if include_rewards:
+            step = step + reward_term
         expected = expected + step.view(-1)
     # Shifted so that the best member sits at 0; the others lie below by their log-likelihood gaps.
     torch.testing.assert_close(objective.posterior_log_weights, expected - expected.max())
@@ -210,3 +216,30 @@ def test_the_adaptive_reward_weight(mode: str, episodes: list[list[float]], expe
     for rewards in episodes:
         objective.update_reward_weight(rewards)
     assert objective.reward_weight == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("mode", ["max", "avg"])
+def test_the_adaptive_weight_s_statistics_go_on_from_a_saved_state(mode: str) -> None:
+    from ai_agent.config import ModelConfig, ObjectiveConfig
+    from ai_agent.models import EnsembleDynamics
+    from ai_agent.objectives import ExpectedFreeEnergy
+
+    dynamics = EnsembleDynamics(2, 1, ModelConfig(members=2, dynamics_hidden=(4,), reward_hidden=(4,)))
+    config = ObjectiveConfig(reward_weight=10.0, adaptive_weight=mode, adaptive_scale=2.0, adaptive_gain=0.5)  # type: ignore[arg-type]
+
+    def objective() -> ExpectedFreeEnergy:
+        return ExpectedFreeEnergy(dynamics, config, torch.tensor([-1.0]), torch.tensor([1.0]))
+
+    straight, saved = objective(), objective()
+    for episode in ([0.0, 3.0], [1.0]):
+        straight.update_reward_weight(episode)
+    saved.update_reward_weight([0.0, 3.0])
+    state = saved.state_dict()
+    # A checkpoint written before the running dimension scale existed has no entry for it.
+    del state["dimension_scale"]
+    restored = objective()
+    restored.load_state_dict(state)
+    assert restored.reward_weight == saved.reward_weight != 10.0 and restored.dimension_scale is None
+    restored.update_reward_weight([1.0])  # only the statistics make the next weight what it would have been
+    assert restored.reward_weight == straight.reward_weight
+    assert restored.state_dict() == straight.state_dict()

@@ -18,6 +18,7 @@ from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config,
 
 __all__ = [
     "AGENTS",
+    "EPISODE_BUDGETS",
     "GOAL_SELECTION_STRATEGIES",
     "PRESETS",
     "TASKS",
@@ -28,7 +29,9 @@ __all__ = [
     "make_bench_config",
 ]
 
-TASKS = ("TiltedPushing-v0", "TiltedPushingMaze-v0")
+EPISODE_BUDGETS = {"TiltedPushing-v0": "episodes", "TiltedPushingMaze-v0": "maze_episodes"}
+"""The :class:`BenchConfig` field that holds each task's training episodes for the MPC agents."""
+TASKS = tuple(EPISODE_BUDGETS)
 AGENTS = ("ai", "non-intrinsic", "sac", "sac-her")
 """``ai``: expected free energy with the information gain; ``non-intrinsic``: the same agent with the
 information term off; ``sac``: stable-baselines3's Soft Actor-Critic; ``sac-her``: SAC with Hindsight
@@ -51,7 +54,9 @@ class SACConfig:
     buffer_size: int = 1_000_000
     """Replay buffer capacity in transitions (capped at the run's length)."""
     learning_starts: int = 10_000
-    """Env steps of uniform random actions before the first gradient step."""
+    """Env steps of uniform random actions before the first gradient step (the zoo's 10,000, which the
+    ``paper`` preset keeps; the laptop presets scale it to their budgets: ``smoke`` 30, ``default`` and
+    ``long`` 1,000)."""
     batch_size: int = 256
     """Transitions per gradient step."""
     tau: float = 0.005
@@ -105,8 +110,8 @@ class BenchConfig:
     maze_episodes: int = 40
     """Training episodes of the MPC agents on TiltedPushingMaze-v0."""
     sac_episode_factor: int = 10
-    """SAC and SAC + HER train this many times as many episodes (their episodes cost about 9-28x less wall
-    time than the MPC agents': the bench's cost table, 28 for ai and 9.5 for non-intrinsic against 1 for SAC)."""
+    """SAC and SAC + HER train this many times as many episodes (their episodes cost 12-34x less wall time
+    than the MPC agents' in the default bench of docs/bench.md)."""
     eval_every: int = 10
     """Evaluate (information term off / deterministic SAC policy) before every eval_every-th episode."""
     eval_episodes: int = 5
@@ -138,10 +143,13 @@ class BenchConfig:
     """SAC + HER's hyperparameters (``sac_her.KEY=VALUE``)."""
 
     def episodes_for(self, task: str, agent: str, base: int | None = None) -> int:
-        """The training episodes of ``agent`` on ``task``: its budget, or with ``base`` the episodes that
-        correspond to ``base`` MPC-agent episodes (SAC's are ``sac_episode_factor`` times as many)."""
+        """The training episodes of ``agent`` on ``task``: its budget (``EPISODE_BUDGETS`` names the field),
+        or with ``base`` the episodes that correspond to ``base`` MPC-agent episodes (SAC's are
+        ``sac_episode_factor`` times as many). Raises ValueError for a task the bench does not know."""
+        if task not in EPISODE_BUDGETS:
+            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(TASKS)}")
         if base is None:
-            base = self.maze_episodes if "Maze" in task else self.episodes
+            base = getattr(self, EPISODE_BUDGETS[task])
         return base * self.sac_episode_factor if agent in SAC_AGENTS else base
 
     def to_dict(self) -> dict[str, Any]:
