@@ -318,6 +318,19 @@ def test_evaluating_in_process_leaves_torchs_thread_setting_as_it_found_it(
         torch.set_num_threads(before)
 
 
+def test_an_mpc_agent_s_evaluation_repeats_bit_for_bit_on_one_machine(
+    smoke: tuple[Path, subprocess.CompletedProcess[str], float],
+) -> None:
+    from baselines.evaluate import evaluate_run
+
+    out, _, _ = smoke
+    run = out / "TiltedPushing-v0" / "ai" / "seed0"
+    first, again = (evaluate_run(run, episodes=2, progress=False) for _ in range(2))
+    # Seeded resets, a seeded planner reset at each episode, one thread: every return to the last bit (across
+    # CPUs the floating point of the kernels differs, and the chaotic contacts let returns drift apart).
+    assert first["returns"] == again["returns"] and len(first["returns"]) == 2
+
+
 def test_every_run_of_the_bench_evaluates_over_seeded_episodes(
     smoke: tuple[Path, subprocess.CompletedProcess[str], float], tmp_path: Path
 ) -> None:

@@ -111,6 +111,7 @@ def _evaluate(
         "return_std": float(np.std(returns, ddof=1)) if episodes > 1 else 0.0,
         "success_rate": float(np.mean(successes)),
         "episodes": episodes,
+        "returns": [float(r) for r in returns],
     }
 
 
