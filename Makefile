@@ -21,8 +21,11 @@ $(STAMP): constraints.txt packages/tilted_envs/pyproject.toml packages/ai_agent/
 	$(PIP) -e "packages/tilted_envs[dev]" -e "packages/ai_agent[dev]" -e "packages/baselines[dev]"
 	touch $@
 
+# The suite in TEST_JOBS processes (pytest-xdist), a test file per process: most tests use one core, and
+# a file's module-scoped fixtures (the smoke bench) are built once. --durations lists the slowest.
+TEST_JOBS ?= 2
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadfile --durations=15
 
 lint: install
 	$(BIN)/ruff check .
