@@ -150,3 +150,22 @@ def test_a_resume_from_an_older_state_replaces_the_segments_it_supersedes(tmp_pa
     for start in (0, 5, 10, 5):  # the state of the segment at 10 was lost: the run resumed from 5 again
         _add_segment(tmp_path, start)
     assert [s["from_episode"] for s in read_segments(tmp_path)] == [0, 5]
+
+
+def test_the_report_wraps_its_paragraphs_and_leaves_tables_and_code_alone() -> None:
+    from baselines.bench.report import wrap_prose
+
+    paragraph = " ".join(["word"] * 60) + " [a link](figures/some_long_name.png) end"
+    table = "| " + " | ".join(["cell"] * 40) + " |"
+    code = "```bash\n" + "python -m x " + "--flag value " * 20 + "\n```"
+    bullet = "- " + " ".join(["item"] * 40)
+    text = "\n".join([paragraph, table, code, bullet, "## " + "Heading " * 20])
+    wrapped = wrap_prose(text, width=50)
+    lines = wrapped.split("\n")
+    assert table in lines and code in wrapped and ("## " + "Heading " * 20) in lines
+    prose = [line for line in lines if line.startswith(("word", "- item", "  item")) or "link" in line]
+    assert all(len(line) <= 50 for line in prose) and len(prose) > 4
+    assert "](figures/some_long_name.png)" in wrapped  # a link's target is never broken
+    assert " ".join(wrapped.replace(table, "").replace(code, "").split()) == " ".join(
+        text.replace(table, "").replace(code, "").split()
+    )  # no word lost or changed

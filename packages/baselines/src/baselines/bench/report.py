@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -572,8 +573,39 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
         lines += _segments_section(bench, runs)
     lines += _failures_section(failures or {})
     path = bench / "report.md"
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, wrap_prose("\n".join(lines)) + "\n")
     return path
+
+
+PROSE_WIDTH = 110
+"""The report's paragraphs are wrapped at this width (tables, headings, images and code stay as they are)."""
+
+
+def wrap_prose(text: str, width: int = PROSE_WIDTH) -> str:
+    """Wrap the paragraphs and list items of a Markdown text at ``width``, leaving tables, headings, images,
+    HTML and fenced code alone: the text renders the same and reads in an editor. Words (links, paths) are
+    never broken."""
+    out: list[str] = []
+    fenced = False
+    for line in text.split("\n"):
+        if line.startswith("```"):
+            fenced = not fenced
+        if fenced or line.startswith("```") or len(line) <= width or line.lstrip()[:1] in ("|", "#", "!", "<"):
+            out.append(line)
+            continue
+        indent = len(line) - len(line.lstrip())
+        bullet = line.lstrip()[:2] if line.lstrip()[:2] in ("- ", "* ") else ""
+        out.append(
+            textwrap.fill(
+                line.strip(),
+                width,
+                initial_indent=" " * indent,
+                subsequent_indent=" " * (indent + len(bullet)),
+                break_long_words=False,
+                break_on_hyphens=False,
+            )
+        )
+    return "\n".join(out)
 
 
 _READING = (
