@@ -164,6 +164,10 @@ def test_rerunning_a_finished_bench_skips_every_run(
 def test_a_failing_run_is_reported_and_the_others_finish(tmp_path: Path) -> None:
     out = tmp_path / "bench"
     args = ("--preset", "smoke", "--tasks", "TiltedPushing-v0", "--agents", "non-intrinsic,sac", "--set", "gif=false")
+    from baselines.bench import prepare_out
+    from baselines.config import make_bench_config
+
+    prepare_out(out, make_bench_config("smoke", ["gif=false"]))  # a bench folder, whose one run is broken
     broken = out / "TiltedPushing-v0" / "sac" / "seed0" / "checkpoint"
     broken.mkdir(parents=True)
     (broken / "runner.pt").write_bytes(b"not a checkpoint")
@@ -275,11 +279,15 @@ def _state(pid: int) -> str:
 def test_the_smoke_preset_runs_on_a_local_ray_instance(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     out = tmp_path / "ray"
-    result = _bench("--preset", "smoke", "--ray", "auto", out=out, timeout=600)
+    # One MPC agent and one SAC agent on both tasks: the Ray path of each kind of job (the smoke preset's
+    # other agents run the same code in the tests above, on the process pool).
+    agents = ("non-intrinsic", "sac")
+    result = _bench("--preset", "smoke", "--ray", "auto", "--agents", ",".join(agents), out=out, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     report = (out / "report.md").read_text()
     assert all(f"## {task}" in report for task in TASKS)
-    assert len(list(out.glob("*/*/seed0/done.json"))) == len(TASKS) * len(AGENTS)
+    done = sorted(str(p.relative_to(out).parent) for p in out.glob("*/*/seed0/done.json"))
+    assert done == sorted(f"{task}/{agent}/seed0" for task in TASKS for agent in agents)
 
 
 def test_imagined_paths_are_drawn_for_any_mpc_run(
