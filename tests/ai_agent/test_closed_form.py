@@ -190,8 +190,7 @@ def test_bad_inputs() -> None:
 CLOSED_FORM = ["pairwise_kl", "pairwise_bhattacharyya", "jensen_renyi", "disagreement"]
 
 
-@pytest.mark.parametrize("estimator", CLOSED_FORM)
-def test_agent_with_a_closed_form_estimator_runs_and_learns_the_toy_task(estimator: str, tmp_path: object) -> None:
+def _run_toy(estimator: str, episodes: int, tmp_path: object) -> list[dict[str, float]]:
     from pathlib import Path
 
     from ai_agent.loop import RunConfig, run
@@ -202,9 +201,26 @@ def test_agent_with_a_closed_form_estimator_runs_and_learns_the_toy_task(estimat
     config = small_config(intrinsic=True)
     config.objective.estimator = estimator  # type: ignore[attr-defined]
     config.objective.propagation = "sample"  # type: ignore[attr-defined]
-    rows = run(RunConfig(ENV_ID, episodes=4, out=Path(str(tmp_path)), eval_every=2), config)  # type: ignore[arg-type]
+    return run(RunConfig(ENV_ID, episodes=episodes, out=Path(str(tmp_path)), eval_every=2), config)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("estimator", CLOSED_FORM)
+def test_agent_with_a_closed_form_estimator_plans_with_a_finite_positive_information_gain(
+    estimator: str, tmp_path: object
+) -> None:
+    # Episode 0 acts at random; episode 1 plans with the fitted ensemble and this estimator.
+    rows = _run_toy(estimator, 2, tmp_path)
     assert all(math.isfinite(r["return"]) for r in rows)
-    # The evaluation (information term off) drives to the goal: the reward term is intact.
+    planned = rows[-1]
+    assert math.isfinite(planned["information_gain_first"]) and planned["information_gain_first"] > 0
+    assert math.isfinite(planned["information_gain_mean"]) and planned["information_gain_mean"] > 0
+
+
+def test_agent_with_the_pairwise_kl_estimator_learns_the_toy_task(tmp_path: object) -> None:
+    # The evaluation (information term off) drives to the goal: the reward term is intact. Evaluations plan
+    # without the information term, so one estimator shows it; the others' planning is checked above.
+    rows = _run_toy("pairwise_kl", 4, tmp_path)
+    assert all(math.isfinite(r["return"]) for r in rows)
     assert rows[-1]["eval_return"] > -4.0, [round(r["eval_return"], 2) for r in rows]
 
 
