@@ -162,8 +162,8 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def _checkpoint_every(config: BenchConfig, agent: str) -> int:
     """SAC's runs checkpoint ``sac_episode_factor`` times as seldom in episodes as the MPC agents', which is
-    as often in training progress: its episodes are that many times as many and each 9-28x cheaper, and a
-    checkpoint holds its replay buffer (10.8 MB at 90,000 steps, written in 0.08-0.09 s)."""
+    as often in training progress: its episodes are that many times as many and each 12-34x cheaper
+    (docs/bench.md), and a checkpoint holds its replay buffer (10.8 MB at 90,000 steps, written in 0.08-0.09 s)."""
     return config.checkpoint_every * (config.sac_episode_factor if agent in SAC_AGENTS else 1)
 
 
