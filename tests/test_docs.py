@@ -207,3 +207,17 @@ def test_a_flag_that_does_not_exist_fails_the_check() -> None:
     with pytest.raises(ValueError, match="no such target"):
         parse_command("make benchmark")
     assert parse_command("python -m baselines.bench --preset smoke --set episodes=2").preset == "smoke"  # type: ignore[union-attr]
+
+
+def test_every_command_of_the_project_runs_as_printed_in_a_fresh_shell() -> None:
+    # make creates .venv and installs the packages there; a bare `python` of a fresh shell has none of them
+    # (`No module named 'baselines'`). The environments' quickstart installs tilted_envs into the reader's
+    # own Python (pip install ./packages/tilted_envs), so its demo runs with any `python`.
+    bare = []
+    for markdown, line in COMMANDS:
+        words = _words(line)
+        if words[0] == "make" or (words[1] == "-m" and words[2] == "tilted_envs.demo"):
+            continue
+        if words[0] != ".venv/bin/python":
+            bare.append(f"{markdown.relative_to(ROOT)}: {line}")
+    assert bare == [], "\n".join(bare)
