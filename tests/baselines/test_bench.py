@@ -53,6 +53,9 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
     report = (out / "report.md").read_text()
     for task in TASKS:
         assert f"## {task}" in report
+        assert ("### TiltedPushingMaze-v0: the ball and the holes" in report) and (
+            out / "figures" / "holes_TiltedPushingMaze-v0.png"
+        ).exists()
         for agent in AGENTS:
             run = out / task / agent / "seed0"
             assert (run / "done.json").exists()
@@ -66,6 +69,8 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
             assert [r["max_height"] for r in rows] == pytest.approx(list(np.maximum.accumulate(highest)), abs=1e-5)
             coverage = [r["coverage"] for r in rows]
             assert coverage == sorted(coverage) and 0 < coverage[-1] <= 1
+            passed = [r["hole_rows_passed"] for r in rows]  # the Maze's two rows; no holes on TiltedPushing
+            assert all(v in (0, 1, 2) for v in passed) if "Maze" in task else all(math.isnan(v) for v in passed)
             assert any(not math.isnan(r["eval_return"]) for r in rows)
             assert len(list((run / "visits").glob("episode_*.npy"))) == 2
             resolved = json.loads((run / "config.json").read_text())

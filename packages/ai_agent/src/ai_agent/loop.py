@@ -223,7 +223,9 @@ def _run_loop(
         state = load_checkpoint(checkpoint / RUN_STATE, "a run's")
         learner.load(checkpoint)
         for recorder in recorders:
-            recorder.load_state_dict(state[recorder.name])
+            # A recorder added after the checkpoint was written gets an empty state (one that cannot start
+            # from nothing, as the visitation grid, refuses it).
+            recorder.load_state_dict(state.get(recorder.name, {}))
         # Rows recorded before a column existed get NaN there (the schema has grown; the CSV stays rectangular).
         rows = [{k: row.get(k, math.nan) for k in fields} for row in state["rows"]]
         start = state["episode"] + 1

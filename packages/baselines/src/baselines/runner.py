@@ -88,10 +88,13 @@ METRIC_FIELDS = [
     "model_error_1step_m",
     "model_error_horizon_m",
     *SATURATED_FIELDS,
+    "hole_rows_passed",
+    "trapped_step",
 ]
 """The loop's schema, then the bench's columns: the visitation grid's coverage and highest ball (over the run
 and in this episode), the mean |yaw action| of the episode (in [0, 1]; NaN without rotation), the MPC agents'
-held-out ball error in metres (NaN for SAC) and the per-dimension clamp fractions."""
+held-out ball error in metres (NaN for SAC), the per-dimension clamp fractions, and the hole rows the ball
+got above and the step it fell into a hole (``coverage.HoleRecorder``; NaN on a table without holes)."""
 
 SEGMENTS = "segments.json"
 """The run's segments: every start or resume appends the commit of the code and the episode it starts at,
@@ -171,7 +174,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
-    from baselines.coverage import VisitationGrid, VisitationRecorder
+    from baselines.coverage import HoleRecorder, VisitationGrid, VisitationRecorder
 
     torch.set_num_threads(max(1, job.threads))
     config = BenchConfig.from_dict(job.config)
@@ -196,7 +199,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     grid = VisitationGrid(learner.env.unwrapped.layout.accessible_half_extents, config.grid)
     snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
     visits = VisitationRecorder(grid, folder / "visits", snapshots)
-    recorders: list[Any] = [visits]
+    recorders: list[Any] = [visits, HoleRecorder(learner.env.unwrapped.layout)]
     if config.information_maps and job.agent not in SAC_AGENTS:
         from baselines.information_map import InformationMapRecorder
 

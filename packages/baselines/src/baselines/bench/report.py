@@ -6,6 +6,7 @@ at any time, also of a bench that is still running or was interrupted.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import platform
@@ -567,6 +568,7 @@ def write_report(bench: Path, title: str = "", command: str = "", failures: dict
         lines += _curve_section(runs, figures)
         lines += _diagnostics_section(runs, figures)
         lines += _visits_section(runs, figures)
+        lines += _holes_section(runs, figures)
         lines += _information_map_section(bench, runs)
         lines += _gif_section(bench, runs)
         lines += _settings(bench, runs)
@@ -772,6 +774,89 @@ def _visits_section(runs: Runs, figures: Path) -> list[str]:
     for task in TASKS:
         if _visits(task, runs, figures / f"visits_{task}.png"):
             lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
+    return lines
+
+
+def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[str]:
+    """For a task with holes: per agent, the fraction of episodes in which the ball got above each row of
+    holes and in which it fell into one, over training (pooled over seeds, per ``bin_episodes``), and a table
+    of the same over the whole run with the median step of the fall; empty where no run has those columns."""
+    import matplotlib.pyplot as plt
+
+    from baselines.coverage import hole_rows
+
+    lines: list[str] = []
+    for task in TASKS:
+        rows = hole_rows(_layout(task))
+        groups = {a: runs.get((task, a), []) for a in AGENTS}
+        groups = {
+            a: g
+            for a, g in groups.items()
+            if g and any(not math.isnan(r.get("hole_rows_passed", math.nan)) for run in g for r in run.rows)
+        }
+        if not rows or not groups:
+            continue
+        panels = [f"above the row at y = {y:+.3f} m" for y in rows] + ["fell into a hole"]
+        fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.8), squeeze=False)
+        table = [
+            "| agent | seeds | episodes | " + " | ".join(panels) + " | median step of the fall |",
+            "|---|---|---|" + "---|" * (len(panels) + 1),
+        ]
+        for agent, group in groups.items():
+            flags = []  # per run: episodes x panels, NaN-free booleans
+            for run in group:
+                passed = np.array([r.get("hole_rows_passed", math.nan) for r in run.rows], dtype=float)
+                trapped = np.array([r.get("trapped_step", math.nan) for r in run.rows], dtype=float)
+                valid = ~np.isnan(passed)
+                columns = [passed[valid] >= k + 1 for k in range(len(rows))] + [~np.isnan(trapped[valid])]
+                flags.append((np.flatnonzero(valid), np.stack(columns, axis=1), trapped[valid]))
+            longest = max(len(run.rows) for run in group)
+            edges = np.arange(0, longest + bin_episodes, bin_episodes)
+            for p, ax in enumerate(axes[0]):
+                centres, fractions = [], []
+                for lo, hi in itertools.pairwise(edges):
+                    hits = [f[1][(f[0] >= lo) & (f[0] < hi), p] for f in flags]
+                    n = sum(len(h) for h in hits)
+                    if n:
+                        centres.append(0.5 * (lo + hi))
+                        fractions.append(sum(int(h.sum()) for h in hits) / n)
+                ax.plot(
+                    centres,
+                    fractions,
+                    color=COLORS[agent],
+                    marker="o",
+                    ms=3,
+                    label=f"{LABELS[agent]} ({len(group)} seeds)",
+                )
+            episodes = sum(len(f[0]) for f in flags)
+            overall = [sum(int(f[1][:, p].sum()) for f in flags) / max(1, episodes) for p in range(len(panels))]
+            falls = np.concatenate([f[2][~np.isnan(f[2])] for f in flags]) if flags else np.array([])
+            median = f"{np.median(falls):.0f}" if len(falls) else "—"
+            table.append(
+                f"| {LABELS[agent]} | {len(group)} | {episodes} | "
+                + " | ".join(f"{v:.3f}" for v in overall)
+                + f" | {median} |"
+            )
+        for ax, title in zip(axes[0], panels, strict=True):
+            ax.set_title(f"{task}: ball {title}", fontsize=9)
+            ax.set_xlabel("training episodes")
+            ax.set_ylabel(f"fraction of episodes (per {bin_episodes})")
+            ax.set_ylim(-0.02, 1.02)
+            _grid_and_legend(ax)
+        name = f"holes_{task}.png"
+        _save(fig, figures / name)
+        lines += [
+            f"### {task}: the ball and the holes",
+            "",
+            "Per agent, pooled over its seeds: the fraction of training episodes in which the ball got above "
+            "each row of holes (their top edges; the wall pits, which reach the top, form no row) and in which "
+            "it fell into a hole, with the median step of the fall (counted from 1).",
+            "",
+            *table,
+            "",
+            f"![{task}: the ball and the holes](figures/{name})",
+            "",
+        ]
     return lines
 
 

@@ -1,0 +1,79 @@
+"""The ball against the Maze's holes: which rows of holes it got above, and when it fell into one."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import tilted_envs  # noqa: F401
+from ai_agent.episodes import EpisodeResult
+from baselines.coverage import HoleRecorder, VisitationGrid, hole_rows
+
+
+def _episode(heights: list[float], trapped_from: int | None = None) -> EpisodeResult:
+    infos: list[dict[str, Any]] = [
+        {"ball_position": np.array([0.0, y]), "trapped": trapped_from is not None and k >= trapped_from}
+        for k, y in enumerate(heights)
+    ]
+    return EpisodeResult(0.0, False, len(infos), infos=infos)
+
+
+def test_the_maze_has_two_rows_of_holes_the_lower_pair_and_the_central_hole() -> None:
+    layout = gym.make("TiltedPushingMaze-v0").unwrapped.layout  # type: ignore[attr-defined]
+    rows = hole_rows(layout)
+    assert rows == pytest.approx((0.0, 0.5 * 0.265), abs=1e-6)  # the wall pits reach the top: no row
+    assert hole_rows(gym.make("TiltedPushing-v0").unwrapped.layout) == ()  # type: ignore[attr-defined]
+
+
+def test_the_recorder_counts_the_rows_passed_and_the_first_trapped_step() -> None:
+    maze = HoleRecorder(gym.make("TiltedPushingMaze-v0").unwrapped.layout)  # type: ignore[attr-defined]
+    row: dict[str, Any] = {}
+    maze.record(0, _episode([-0.15, -0.05, -0.01]), row)
+    assert row["hole_rows_passed"] == 0 and math.isnan(row["trapped_step"])
+    maze.record(1, _episode([-0.15, 0.05, 0.10, 0.02], trapped_from=3), row)
+    assert row["hole_rows_passed"] == 1 and row["trapped_step"] == 4  # steps counted from 1
+    maze.record(2, _episode([-0.15, 0.05, 0.16]), row)
+    assert row["hole_rows_passed"] == 2
+    plain = HoleRecorder(gym.make("TiltedPushing-v0").unwrapped.layout)  # type: ignore[attr-defined]
+    plain.record(0, _episode([0.2]), row)
+    assert math.isnan(row["hole_rows_passed"]) and math.isnan(row["trapped_step"])
+
+
+def test_a_grid_without_its_counts_is_refused_and_a_stateless_recorder_loads_nothing() -> None:
+    grid = VisitationGrid((0.23, 0.265), cells=5)
+    with pytest.raises(ValueError, match="holds no visitation counts"):
+        grid.load_state_dict({})
+    recorder = HoleRecorder(gym.make("TiltedPushingMaze-v0").unwrapped.layout)  # type: ignore[attr-defined]
+    recorder.load_state_dict({})  # a checkpoint written before the recorder existed
+    assert recorder.state_dict() == {}
+
+
+def test_the_report_pools_the_seeds_episodes_per_row_and_the_falls(tmp_path: Any) -> None:
+    from pathlib import Path
+
+    from baselines.bench.report import RunSummary, _holes_section
+
+    def run(seed: int, passed: list[float], trapped: list[float]) -> RunSummary:
+        rows = [
+            {"episode": float(i), "success": 0.0, "hole_rows_passed": p, "trapped_step": t}
+            for i, (p, t) in enumerate(zip(passed, trapped, strict=True))
+        ]
+        return RunSummary("TiltedPushingMaze-v0", "ai", seed, Path("."), rows, True)
+
+    nan = math.nan
+    runs = {
+        ("TiltedPushingMaze-v0", "ai"): [
+            run(0, [0, 1, 2, 1], [5, nan, nan, 9]),
+            run(1, [nan, 0, 0, 2], [nan, 3, nan, nan]),  # a row recorded before the columns existed: left out
+        ]
+    }
+    lines = _holes_section(runs, Path(str(tmp_path)))
+    row = next(line for line in lines if line.startswith("| active inference"))
+    # 7 episodes: above the lower row in 4, above the upper in 2, fell in 3 (steps 5, 9, 3: median 5).
+    assert row == "| active inference | 2 | 7 | 0.571 | 0.286 | 0.429 | 5 |"
+    assert (Path(str(tmp_path)) / "holes_TiltedPushingMaze-v0.png").exists()
+    assert _holes_section({("TiltedPushing-v0", "ai"): runs[("TiltedPushingMaze-v0", "ai")]}, Path(str(tmp_path))) == []
