@@ -77,3 +77,22 @@ def test_the_report_pools_the_seeds_episodes_per_row_and_the_falls(tmp_path: Any
     assert row == "| active inference | 2 | 7 | 0.571 | 0.286 | 0.429 | 5 |"
     assert (Path(str(tmp_path)) / "holes_TiltedPushingMaze-v0.png").exists()
     assert _holes_section({("TiltedPushing-v0", "ai"): runs[("TiltedPushingMaze-v0", "ai")]}, Path(str(tmp_path))) == []
+
+
+def test_the_per_seed_table_says_how_often_and_when_the_ball_fell_into_a_hole() -> None:
+    from pathlib import Path
+
+    from baselines.bench.report import RunSummary, seed_table
+
+    nan = math.nan
+    from baselines.runner import METRIC_FIELDS
+
+    base = {**dict.fromkeys(METRIC_FIELDS, nan), "success": 0.0, "coverage": 0.1, "max_height": 0.0, "env_steps": 30.0}
+    falls = [(nan, nan), (0, 7), (1, nan), (0, 12), (2, 3)]
+    rows = [{"episode": float(i), **base, "hole_rows_passed": p, "trapped_step": t} for i, (p, t) in enumerate(falls)]
+    maze = RunSummary("TiltedPushingMaze-v0", "ai", 0, Path("run"), rows, True)
+    table = seed_table("TiltedPushingMaze-v0", {("TiltedPushingMaze-v0", "ai"): [maze]})
+    assert "fell into a hole (episodes, median step)" in table.splitlines()[0]
+    assert "| 3 of 4, step 7 |" in table  # episode 0 predates the columns
+    plain = RunSummary("TiltedPushing-v0", "ai", 0, Path("run"), rows, True)
+    assert "fell into" not in seed_table("TiltedPushing-v0", {("TiltedPushing-v0", "ai"): [plain]})

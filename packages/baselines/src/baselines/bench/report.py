@@ -370,11 +370,13 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
     """Per seed: the first successful episode, and coverage and highest ball at fixed episode counts."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
     marks = [m for m in (40, 100, 200, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
+    holes = bool(_hole_rows(task))
     header = (
         "| agent | seed | episodes | first success | first eval success | successes | "
         + " | ".join(f"coverage / highest at {m} (% / m)" for m in marks)
+        + (" | fell into a hole (episodes, median step)" if holes else "")
         + " | files |\n|---|---|---|---|---|---|"
-        + "---|" * (len(marks) + 1)
+        + "---|" * (len(marks) + 1 + holes)
         + "\n"
     )
     lines = []
@@ -390,6 +392,8 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
             successes = int(sum(r["success"] > 0 for r in run.rows))
             where = run.folder.relative_to(bench) if bench is not None else run.folder
             files = f"[metrics]({where}/metrics.csv)"  # TensorBoard's logs are beside it, not kept in git
+            if holes:
+                cells.append(_falls(run))
             lines.append(
                 f"| {LABELS[agent]} | {run.seed} | {len(run.rows)} | "
                 + ("never" if math.isnan(first) else f"{first:.0f}")
@@ -400,6 +404,22 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
                 + f" | {files} |"
             )
     return header + "\n".join(lines) + "\n"
+
+
+def _hole_rows(task: str) -> tuple[float, ...]:
+    from baselines.coverage import hole_rows
+
+    return hole_rows(_layout(task))
+
+
+def _falls(run: RunSummary) -> str:
+    """In how many of a run's episodes the ball fell into a hole, of those that recorded it, and the median
+    step of the fall ("—" for a run recorded before the column existed)."""
+    recorded = [r for r in run.rows if not math.isnan(r.get("hole_rows_passed", math.nan))]
+    steps = [r["trapped_step"] for r in recorded if not math.isnan(r["trapped_step"])]
+    if not recorded:
+        return "—"
+    return f"{len(steps)} of {len(recorded)}" + (f", step {np.median(steps):.0f}" if steps else "")
 
 
 def _layout(task: str) -> Any:
@@ -783,11 +803,9 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
     of the same over the whole run with the median step of the fall; empty where no run has those columns."""
     import matplotlib.pyplot as plt
 
-    from baselines.coverage import hole_rows
-
     lines: list[str] = []
     for task in TASKS:
-        rows = hole_rows(_layout(task))
+        rows = _hole_rows(task)
         groups = {a: runs.get((task, a), []) for a in AGENTS}
         groups = {
             a: g
