@@ -74,7 +74,7 @@ def test_the_report_pools_the_seeds_episodes_per_row_and_the_falls(tmp_path: Any
     lines = _holes_section(runs, Path(str(tmp_path)))
     row = next(line for line in lines if line.startswith("| active inference"))
     # 7 episodes: above the lower row in 4, above the upper in 2, fell in 3 (steps 5, 9, 3: median 5).
-    assert row == "| active inference | 2 | 7 | 0.571 | 0.286 | 0.429 | 5 |"
+    assert row == "| active inference | 7 | 2 | 0.571 | 0.286 | 0.429 | 5 |"
     assert (Path(str(tmp_path)) / "holes_TiltedPushingMaze-v0.png").exists()
     assert _holes_section({("TiltedPushing-v0", "ai"): runs[("TiltedPushingMaze-v0", "ai")]}, Path(str(tmp_path))) == []
 

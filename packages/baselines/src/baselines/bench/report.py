@@ -817,7 +817,7 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
         panels = [f"above the row at y = {y:+.3f} m" for y in rows] + ["fell into a hole"]
         fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.8), squeeze=False)
         table = [
-            "| agent | seeds | episodes | " + " | ".join(panels) + " | median step of the fall |",
+            "| agent | episodes | seeds | " + " | ".join(panels) + " | median step of the fall |",
             "|---|---|---|" + "---|" * (len(panels) + 1),
         ]
         for agent, group in groups.items():
@@ -851,7 +851,7 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
             falls = np.concatenate([f[2][~np.isnan(f[2])] for f in flags]) if flags else np.array([])
             median = f"{np.median(falls):.0f}" if len(falls) else "—"
             table.append(
-                f"| {LABELS[agent]} | {len(group)} | {episodes} | "
+                f"| {LABELS[agent]} | {episodes} | {len(group)} | "
                 + " | ".join(f"{v:.3f}" for v in overall)
                 + f" | {median} |"
             )
