@@ -36,7 +36,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import tilted_envs  # noqa: F401
 from ai_agent.loop import run_loop
-from baselines.agents.sac import SACLearner, SeededResets
+from baselines.agents.sac import SACLearner, SeededResets, sac_settings
 from baselines.config import SACConfig, make_bench_config
 
 TASK = "TiltedPushing-v0"
@@ -44,23 +44,7 @@ TASK = "TiltedPushing-v0"
 
 def plain(config: SACConfig, steps: int, seed: int) -> tuple[float, list[torch.Tensor]]:
     env = DummyVecEnv([lambda: SeededResets(Monitor(gym.make(TASK), info_keywords=("is_success",)), seed)])
-    model = SAC(
-        "MlpPolicy",
-        env,
-        learning_rate=config.learning_rate,
-        buffer_size=max(1, min(config.buffer_size, steps)),
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
-        train_freq=config.train_freq,
-        gradient_steps=config.gradient_steps,
-        ent_coef=config.ent_coef if config.ent_coef.startswith("auto") else float(config.ent_coef),
-        policy_kwargs={"net_arch": list(config.net_arch)},
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    model = SAC("MlpPolicy", env, **sac_settings(config, steps), seed=seed, device="cpu")
     model.set_logger(configure(None, []))
     started = time.perf_counter()
     model.learn(total_timesteps=steps)

@@ -38,7 +38,7 @@ from ai_agent.files import atomic_write
 from baselines.agents.seeding import SeededResets
 from baselines.config import HERConfig, SACConfig
 
-__all__ = ["SAC_FILE", "SAC_FORMAT", "SACLearner", "SeededResets"]
+__all__ = ["SAC_FILE", "SAC_FORMAT", "SACLearner", "SeededResets", "sac_settings"]
 
 SAC_FILE = "sac.pt"
 """The SAC learner's file in a checkpoint folder."""
@@ -197,6 +197,24 @@ def _in_target(info: dict[str, Any]) -> bool:
     return bool(info.get("in_target", info.get("is_success", False)))
 
 
+def sac_settings(config: SACConfig, total_steps: int) -> dict[str, Any]:
+    """``SAC(...)``'s keyword arguments for ``config`` in a run of ``total_steps`` env steps."""
+    return {
+        "learning_rate": config.learning_rate,
+        # A buffer larger than the whole run only costs memory and checkpoint time.
+        "buffer_size": max(1, min(config.buffer_size, total_steps)),
+        "learning_starts": config.learning_starts,
+        "batch_size": config.batch_size,
+        "tau": config.tau,
+        "gamma": config.gamma,
+        "train_freq": config.train_freq,
+        "gradient_steps": config.gradient_steps,
+        "ent_coef": config.ent_coef if config.ent_coef.startswith("auto") else float(config.ent_coef),
+        "policy_kwargs": {"net_arch": list(config.net_arch)},
+        "verbose": 0,
+    }
+
+
 class SACLearner:
     """SAC (or SAC + HER, given a ``HERConfig``) on a tilted task, as a learner of ``ai_agent.loop.run_loop``."""
 
@@ -237,25 +255,8 @@ class SACLearner:
         self.vec_env = DummyVecEnv([lambda: self._wrapper])
         # Evaluation episodes run here: for HER, the goal-conditioned env with the task's target as goal.
         self.env = gym.make(self.eval_task)
-        self.model = SAC(
-            "MultiInputPolicy" if self.her else "MlpPolicy",
-            self.vec_env,
-            learning_rate=config.learning_rate,
-            # A buffer larger than the whole run only costs memory and checkpoint time.
-            buffer_size=max(1, min(config.buffer_size, total_steps)),
-            learning_starts=config.learning_starts,
-            batch_size=config.batch_size,
-            tau=config.tau,
-            gamma=config.gamma,
-            train_freq=config.train_freq,
-            gradient_steps=config.gradient_steps,
-            ent_coef=config.ent_coef if config.ent_coef.startswith("auto") else float(config.ent_coef),
-            policy_kwargs={"net_arch": list(config.net_arch)},
-            seed=seed,
-            device=device,
-            verbose=0,
-            **extra,
-        )
+        policy = "MultiInputPolicy" if self.her else "MlpPolicy"
+        self.model = SAC(policy, self.vec_env, **sac_settings(config, total_steps), seed=seed, device=device, **extra)
         self.model.set_logger(configure(None, []))  # no stdout tables; the runner writes the metrics
 
     def train_episode(self, seed: int, on_step: StepCallback | None = None) -> EpisodeResult:
