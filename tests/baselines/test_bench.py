@@ -203,7 +203,7 @@ def _visits(out: Path) -> dict[str, np.ndarray]:
 def test_a_bench_killed_with_sigkill_resumes_to_the_same_metrics(tmp_path: Path) -> None:
     args = [
         "--preset", "smoke", "--tasks", "TiltedPushing-v0", "--agents", "ai,sac", "--workers", "2",
-        "--threads", "1", "--set", "episodes=6", "--set", "gif=false",
+        "--threads", "1", "--set", "episodes=6", "--set", "gif=false", "--no-report",
     ]  # fmt: skip
     reference = tmp_path / "reference"
     assert _bench(*args, out=reference).returncode == 0
@@ -287,10 +287,11 @@ def test_the_smoke_preset_runs_on_a_local_ray_instance(tmp_path: Path) -> None:
     # One MPC agent and one SAC agent on both tasks: the Ray path of each kind of job (the smoke preset's
     # other agents run the same code in the tests above, on the process pool).
     agents = ("non-intrinsic", "sac")
-    result = _bench("--preset", "smoke", "--ray", "auto", "--agents", ",".join(agents), out=out, timeout=600)
+    result = _bench(
+        "--preset", "smoke", "--ray", "auto", "--agents", ",".join(agents), "--no-report", out=out, timeout=600
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
-    report = (out / "report.md").read_text()
-    assert all(f"## {task}" in report for task in TASKS)
+    assert not (out / "report.md").exists()  # the process-pool benches above test the report
     done = sorted(str(p.relative_to(out).parent) for p in out.glob("*/*/seed0/done.json"))
     assert done == sorted(f"{task}/{agent}/seed0" for task in TASKS for agent in agents)
 

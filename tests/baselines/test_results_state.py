@@ -19,7 +19,9 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 # Both kinds of learner (a checkpoint kept in the repository, one that is not), on the cheaper task.
+# No report: these tests compare the runs' state, and 13 figures per bench would double their time.
 SMALL = ["--preset", "smoke", "--agents", "non-intrinsic,sac", "--tasks", "TiltedPushing-v0", "--no-progress"]
+SMALL += ["--no-report"]
 
 
 def _bench(out: Path, *args: str, cwd: Path = ROOT) -> str:
@@ -60,11 +62,18 @@ def _untrack_ignored(repo: Path) -> None:
         _git("rm", "-q", "--cached", *ignored, cwd=repo)
 
 
-def test_a_bench_under_results_resumes_from_a_fresh_clone_and_publishes_its_finished_agents(tmp_path: Path) -> None:
-    from baselines.evaluate import evaluate_run
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A bench that trained its 4 episodes without a stop: what every interrupted bench here must equal."""
+    out = tmp_path_factory.mktemp("straight")
+    _bench(out, "--set", "episodes=4")
+    return out
 
-    straight = tmp_path / "straight"
-    _bench(straight, "--set", "episodes=4")
+
+def test_a_bench_under_results_resumes_from_a_fresh_clone_and_publishes_its_finished_agents(
+    tmp_path: Path, straight: Path
+) -> None:
+    from baselines.evaluate import evaluate_run
 
     repo = tmp_path / "repo"
     repo.mkdir()
@@ -99,9 +108,8 @@ def test_a_bench_under_results_resumes_from_a_fresh_clone_and_publishes_its_fini
         assert evaluate_run(published / run, episodes=1) == evaluate_run(clone / run, episodes=1)
 
 
-def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_path: Path) -> None:
-    straight, extended = tmp_path / "straight", tmp_path / "extended"
-    _bench(straight, "--set", "episodes=4")
+def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_path: Path, straight: Path) -> None:
+    extended = tmp_path / "extended"
     for _ in range(2):  # the second time, the runs are already at their pause: nothing trains
         shown = _bench(extended, "--set", "episodes=2", "--until", "1")
         assert "2 run(s) paused at --until 1" in shown
@@ -135,15 +143,23 @@ def test_a_paused_then_extended_bench_equals_one_that_had_the_longer_budget(tmp_
     (mpc / ".gitignore").unlink()
     _bench(extended, "--set", "episodes=4")
     assert (mpc / "final" / "agent.pt").exists() and "/checkpoint/" in (mpc / ".gitignore").read_text()
+    # --no-report left the report to --report-only, which writes it from the finished runs.
+    assert not (extended / "report.md").exists() and not (extended / "figures").exists()
+    report = subprocess.run(
+        [sys.executable, "-m", "baselines.bench", "--out", str(extended), "--report-only"],
+        capture_output=True, text=True, cwd=ROOT, timeout=300,
+    )  # fmt: skip
+    assert report.returncode == 0, report.stderr[-3000:]
+    assert "| non-intrinsic MPC | 1 |" in (extended / "report.md").read_text()
 
 
-def test_a_bench_cannot_be_shortened_and_other_settings_are_still_refused(tmp_path: Path) -> None:
+def test_a_bench_cannot_be_shortened_and_other_settings_are_still_refused(tmp_path: Path, straight: Path) -> None:
     out = tmp_path / "bench"
-    _bench(out, "--set", "episodes=2")
+    shutil.copytree(straight, out)  # a finished bench of 4 episodes
     env = {**os.environ, "MUJOCO_GL": "egl"}
     for args, message in (
-        (["--set", "episodes=1"], "trained longer (episodes: 2 there, 1 now)"),
-        (["--set", "episodes=3", "--set", "eval_every=3"], "eval_every: 2 there, 3 now"),
+        (["--set", "episodes=1"], "trained longer (episodes: 4 there, 1 now)"),
+        (["--set", "episodes=5", "--set", "eval_every=3"], "eval_every: 2 there, 3 now"),
     ):
         command = [sys.executable, "-m", "baselines.bench", "--out", str(out), *SMALL, *args]
         result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)

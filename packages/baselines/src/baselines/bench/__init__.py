@@ -39,7 +39,8 @@ _ADDED_LATER: dict[str, Any] = {"eval_episodes": 1, "sac_her": ANY_VALUE, "infor
 
 @dataclass
 class BenchResult:
-    report: Path
+    report: Path | None
+    """``out/report.md``, or None where the bench wrote none (``report=False``)."""
     results: dict[str, dict[str, Any]]
 
     @property
@@ -158,8 +159,12 @@ def run_bench(
     command: str = "",
     device: str = "cpu",
     until: int | None = None,
+    report: bool = True,
 ) -> BenchResult:
     """Run (or resume) every job of ``config`` into ``out`` and write ``out/report.md``.
+
+    ``report=False`` leaves the report (its tables and figures, several seconds even for a smoke bench) to a
+    later ``--report-only``; the runs' metrics, checkpoints and maps are written either way.
 
     ``until`` pauses every run after that many episodes (SAC's: times ``sac_episode_factor``), short of the
     budget; a later bench without it goes on as if the runs had never paused.
@@ -186,5 +191,5 @@ def run_bench(
         jobs = make_jobs(config, out, threads, device, until, command)
         results = execute(jobs, workers, ray, progress)
         failures = {name: r["traceback"] for name, r in results.items() if r["status"] == "failed"}
-        report = write_report(out, title=title, command=command, failures=failures)
-    return BenchResult(report, results)
+        written = write_report(out, title=title, command=command, failures=failures) if report else None
+    return BenchResult(written, results)

@@ -72,6 +72,11 @@ def parser() -> argparse.ArgumentParser:
         help="run the jobs on Ray: 'auto' (the cluster of this machine, else a local instance) or an address",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-report",
+        action="store_true",
+        help="train and checkpoint, but do not write report.md and its figures (--report-only writes them later)",
+    )
     p.add_argument("--report-only", action="store_true", help="rewrite report.md from the run folders and stop")
     p.add_argument(
         "--publish",
@@ -98,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.seeds is not None:
             config.seeds = args.seeds
         out: Path = args.out or Path("runs") / preset
+        if args.no_report and (args.report_only or args.publish is not None):
+            raise ValueError("--no-report contradicts --report-only and --publish, which only write the report")
         if args.report_only or args.publish is not None:
             from baselines.bench.publish import publish
             from baselines.bench.report import write_report
@@ -142,8 +149,12 @@ def main(argv: list[str] | None = None) -> int:
             command=command,
             device=args.device,
             until=args.until,
+            report=not args.no_report,
         )
-    print(f"report: {result.report}")
+    if result.report is None:
+        print(f"no report written (--no-report): python -m baselines.bench --out {out} --report-only writes it")
+    else:
+        print(f"report: {result.report}")
     if result.paused:
         print(f"{len(result.paused)} run(s) paused at --until {args.until}: re-run without it to go on")
     if result.failed:
