@@ -19,7 +19,9 @@ OFFSETS = (0.0, 0.5, 1.0)
 state's own value (delta 0) and the reward 0, whatever the input."""
 
 
-def _objective(estimator: str, propagation: str, clamp: float | None) -> ExpectedFreeEnergy:
+def _objective(
+    estimator: str, propagation: str, clamp: float | None, dimensions: tuple[int, ...] | None = None
+) -> ExpectedFreeEnergy:
     config = ModelConfig(members=3, dynamics_hidden=(4,), reward_hidden=(4,), fixed_std=SIGMA)
     dynamics = EnsembleDynamics(3, 1, config)
     with torch.no_grad():
@@ -27,7 +29,12 @@ def _objective(estimator: str, propagation: str, clamp: float | None) -> Expecte
             p.zero_()
         for member, offset in enumerate(OFFSETS):
             dynamics.transition.mean_head.bias[member, 0, 1] = offset
-    objective = ObjectiveConfig(estimator=estimator, propagation=propagation, log_likelihood_clamp=clamp)  # type: ignore[arg-type]
+    objective = ObjectiveConfig(
+        estimator=estimator,  # type: ignore[arg-type]
+        propagation=propagation,  # type: ignore[arg-type]
+        log_likelihood_clamp=clamp,
+        information_dimensions=dimensions,
+    )
     return ExpectedFreeEnergy(dynamics, objective, torch.tensor([-1.0]), torch.tensor([1.0]))
 
 
@@ -143,3 +150,23 @@ def test_dimension_scale_needs_a_pairwise_estimator() -> None:
             torch.tensor([-1.0]),
             torch.tensor([1.0]),
         )
+
+
+@pytest.mark.parametrize(("estimator", "propagation"), [("pairwise_kl", "sample"), ("mutual_information", "members")])
+def test_information_dimensions_score_only_the_dimensions_named(estimator: str, propagation: str) -> None:
+    def information(dimensions: tuple[int, ...] | None) -> float:
+        objective = _objective(estimator, propagation, clamp=None, dimensions=dimensions)
+        value = objective(torch.zeros(3), torch.zeros(1, 6, 1), generator=torch.Generator().manual_seed(0))[0]
+        return float(value[0])
+
+    everything = information(None)
+    assert everything > 1.0  # the members' offsets in dimension 1 are 5 and 10 sigma apart
+    # Dimension 1 alone carries all of it: elsewhere every member predicts the same (the same sample, in nested MC).
+    assert information((1,)) == pytest.approx(everything, rel=1e-5)
+    assert information((0, 2)) == pytest.approx(0.0, abs=1e-4)
+
+
+def test_information_dimensions_must_be_distinct_state_indices() -> None:
+    for bad in ((), (3,), (-1,), (1, 1)):
+        with pytest.raises(ValueError, match=r"information_dimensions must be distinct state indices in 0 \.\. 2"):
+            _objective("pairwise_kl", "sample", clamp=None, dimensions=bad)

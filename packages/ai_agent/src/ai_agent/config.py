@@ -194,6 +194,12 @@ class ObjectiveConfig:
     makes the members disagree, in every dimension alike."""
     dimension_scale_gain: float = 0.01
     """Step size of the ``running`` scale's exponential average, per planned training step."""
+    information_dimensions: tuple[int, ...] | None = None
+    """The state dimensions (observation indices) the information gain scores, the reward as well with
+    ``include_rewards``; None: every dimension. On the tilted tasks ``[0, 1, 2, 3]`` scores the ball alone
+    (position and velocity): what the members disagree on about the finger (its workspace's edges, its yaw)
+    is then worth nothing, and only the ball's motion is. The posterior (``posterior``) and the diagnostics
+    still use every dimension."""
 
 
 def _fast_planner() -> PlannerConfig:

@@ -402,9 +402,11 @@ _ADDED_LATER = {
     "run.eval_episodes": 1,
     "agent.objective.dimension_scale": "none",
     "agent.objective.dimension_scale_gain": 0.01,
+    "agent.objective.information_dimensions": None,
 }
 """Settings added to runs after runs were recorded without them, with what those runs did (one evaluation
-episode; every dimension weighed as the distance does): the run loop's table for ``changed_settings``."""
+episode; every dimension weighed as the distance does, and scored): the run loop's table for
+``changed_settings``."""
 
 
 def write_metrics(path: Path, rows: list[dict[str, Any]], fields: Sequence[str] = METRIC_FIELDS) -> None:

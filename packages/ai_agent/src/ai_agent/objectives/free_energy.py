@@ -38,12 +38,14 @@ def trajectory_log_likelihoods(
     clamp: float | None,
     include_rewards: bool = True,
     chunk: int = 2048,
+    dimensions: Tensor | None = None,
 ) -> Tensor:
     """``log_lik[j, i, n]``: log-likelihood of member i's imagined trajectory for candidate n under member j.
 
     Every member scores every member's transitions (the E x E matrix of docs/agent.md), teacher-forced on
     member i's sampled states; per-step, per-dimension log-densities are floored at ``clamp`` (None: no
-    floor) and summed over dimensions and the horizon. The rows (i, n, t) are processed in chunks so
+    floor) and summed over dimensions (``dimensions``, a ``[K]`` index of the state's, or all of them) and
+    the horizon. The rows (i, n, t) are processed in chunks so
     that each chunk's activations for all members stay in cache: on a CPU this is ~2.5x faster than one
     pass over all rows, which is memory-bound (measured in benchmarks/planner_speed.py's profile).
     """
@@ -61,6 +63,8 @@ def trajectory_log_likelihoods(
         act = acts[sl].unsqueeze(0)
         mean, std = dynamics.predict(inputs[sl].unsqueeze(0), act)  # [E_j, c, S]
         log_p = gaussian_log_prob(target, mean, std)
+        if dimensions is not None:
+            log_p = log_p.index_select(-1, dimensions)
         if clamp is not None:
             log_p = log_p.clamp_min_(clamp)
         total = log_p.sum(dim=-1)
@@ -139,6 +143,8 @@ class ExpectedFreeEnergy:
             )
         if not 0.0 < config.dimension_scale_gain <= 1.0:
             raise ValueError(f"objective.dimension_scale_gain must be in (0, 1], got {config.dimension_scale_gain}")
+        self.information_dimensions = _dimension_index(config.information_dimensions, dynamics, action_low.device)
+        """``[K]`` state dimensions the information gain scores (None: all)."""
         self.dynamics, self.config = dynamics, config
         self.dimension_scale: Tensor | None = None
         """The ``running`` scale of each dimension's distance ``[D]`` (None until the first planned step)."""
@@ -226,7 +232,14 @@ class ExpectedFreeEnergy:
             extrinsic = self._extrinsic(rollout.reward_mean)
             if not with_information:
                 return extrinsic, {"extrinsic": extrinsic}
-            log_lik = trajectory_log_likelihoods(dynamics, rollout, actions, c.log_likelihood_clamp, c.include_rewards)
+            log_lik = trajectory_log_likelihoods(
+                dynamics,
+                rollout,
+                actions,
+                c.log_likelihood_clamp,
+                c.include_rewards,
+                dimensions=self.information_dimensions,
+            )
             weights = self.posterior_log_weights if c.posterior else None
             if c.estimator == "lautum":
                 info = lautum_information(log_lik, weights)
@@ -321,7 +334,12 @@ class ExpectedFreeEnergy:
         """A closed-form estimator on the members' predictions along the shared trajectory, summed over H."""
         c = self.config
         mean, std = shared.prediction_mean, shared.prediction_std  # [E, N, H, S + 1]
-        if not c.include_rewards:
+        if self.information_dimensions is not None:
+            scored = self.information_dimensions
+            if c.include_rewards:  # the reward is the last column
+                scored = torch.cat((scored, scored.new_tensor([mean.shape[-1] - 1])))
+            mean, std = mean.index_select(-1, scored), std.index_select(-1, scored)
+        elif not c.include_rewards:
             mean, std = mean[..., :-1], std[..., :-1]
         fixed_std = self.dynamics.config.fixed_std
         if fixed_std is not None:
@@ -342,3 +360,19 @@ class ExpectedFreeEnergy:
             if record:
                 self._dimension_means = record[0]
         return per_step.sum(dim=-1)
+
+
+def _dimension_index(
+    dimensions: tuple[int, ...] | None, dynamics: EnsembleDynamics, device: torch.device
+) -> Tensor | None:
+    """``objective.information_dimensions`` as an index tensor, checked against the state's size."""
+    if dimensions is None:
+        return None
+    size = dynamics.obs_size
+    dims = list(dimensions)
+    if not dims or len(set(dims)) != len(dims) or any(not isinstance(d, int) or not 0 <= d < size for d in dims):
+        raise ValueError(
+            f"objective.information_dimensions must be distinct state indices in 0 .. {size - 1} (or null for "
+            f"all), got {dimensions!r}"
+        )
+    return torch.tensor(sorted(dims), dtype=torch.long, device=device)
