@@ -108,6 +108,7 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
     # What a researcher needs to trust it: commit, versions, every agent's hyperparameters, links to the data.
     assert "code at commit " in report and "torch 2." in report and "stable_baselines3 2." in report
     assert "## Settings" in report and report.count(": hyperparameters</summary>") == len(AGENTS)
+    assert "## Where the agent expects information" not in report  # no information_maps, no such section
     assert '"n_sampled_goal": 4' in report and '"reward_weight"' in report
     for task in TASKS:
         for agent in AGENTS:

@@ -68,7 +68,7 @@ def _bench(out: Path, *extra: str) -> None:
 def test_a_map_made_inside_a_run_leaves_the_run_unchanged_and_the_command_maps_any_run(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    _bench(tmp_path / "plain")
+    _bench(tmp_path / "plain", "--no-report")  # its report lacks the maps' section: the smoke bench's test
     _bench(tmp_path / "mapped", "--set", "information_maps=[2]")
     run = tmp_path / "mapped" / "TiltedPushing-v0" / "ai" / "seed0"
     plain = read_metrics(tmp_path / "plain" / "TiltedPushing-v0" / "ai" / "seed0" / "metrics.csv")
@@ -89,12 +89,11 @@ def test_a_map_made_inside_a_run_leaves_the_run_unchanged_and_the_command_maps_a
     for name in ("information_map.png", "information_dimensions.png"):
         assert (folder / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not (tmp_path / "plain" / "TiltedPushing-v0" / "ai" / "seed0" / "maps").exists()
-    # The report tabulates the map's summary and shows seed 0's figure; a bench without maps has no such section.
+    # The report tabulates the map's summary and shows seed 0's figure.
     report = (tmp_path / "mapped" / "report.md").read_text()
     assert "## Where the agent expects information" in report
     assert "(TiltedPushing-v0/ai/seed0/maps/episode_000002/information_map.png)" in report
     assert "| TiltedPushing-v0 | active inference | 0 | 2 |" in report
-    assert "## Where the agent expects information" not in (tmp_path / "plain" / "report.md").read_text()
 
     # The command, on the finished run (its published agent), on a grid of its own.
     out = tmp_path / "map"
