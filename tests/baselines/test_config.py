@@ -130,6 +130,7 @@ def test_a_folder_of_another_bench_is_refused(tmp_path: Path) -> None:
 
     prepare_out(tmp_path, make_bench_config("smoke"))
     prepare_out(tmp_path, make_bench_config("smoke", ["seeds=3"]))  # selecting more jobs is fine
+    prepare_out(tmp_path, make_bench_config("smoke", ["information_maps=[2]"]))  # maps leave the runs as they are
     with pytest.raises(ValueError, match="holds a bench with other settings \\(eval_every: 2 there, 3 now\\)"):
         prepare_out(tmp_path, make_bench_config("smoke", ["eval_every=3"]))
     prepare_out(tmp_path, make_bench_config("smoke", ["episodes=9"]))  # a raised budget goes on

@@ -28,6 +28,9 @@ __all__ = ["BenchResult", "available_cores", "create_out", "make_jobs", "prepare
 _COST = {"ai": 19.7, "non-intrinsic": 8.0, "sac": 0.65, "sac-her": 0.62}
 # Keys that select jobs rather than change what a job does: a bench folder may be re-run with others.
 _SELECTION = ("tasks", "agents", "seeds")
+# What a bench writes beside its runs rather than what they do (a map leaves its run as it was): a bench
+# may be resumed with others, which its runs apply from then on.
+_OUTPUTS = ("information_maps",)
 # The episode budgets: a bench may be re-run with larger ones (its runs go on from their last episode, as
 # SB3's ``learn(reset_num_timesteps=False)`` does), never with smaller ones.
 _BUDGETS = ("episodes", "maze_episodes", "sac_episode_factor")
@@ -79,10 +82,11 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
     """Create ``out`` and record the config; refuse a folder that holds a bench with other settings.
 
     Raising an episode budget (``episodes``, ``maze_episodes``, ``sac_episode_factor``) is allowed: the
-    record takes the new value and the runs go on from where they stopped. A setting the recorded bench does
-    not have (added to the bench after the folder was made) counts as
-    what that bench did without it (``_ADDED_LATER``: one evaluation episode; any ``sac_her`` section, which
-    none of its runs used); once accepted it is added to the record and compared from then on.
+    record takes the new value and the runs go on from where they stopped. So is another selection of jobs
+    (``tasks``, ``agents``, ``seeds``) and other ``information_maps``, which the record does not keep. A
+    setting the recorded bench does not have (added to the bench after the folder was made) counts as what
+    that bench did without it (``_ADDED_LATER``: one evaluation episode; any ``sac_her`` section, which none
+    of its runs used); once accepted it is added to the record and compared from then on.
     """
     create_out(out)
     recorded = out / "bench.json"
@@ -91,7 +95,7 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
         atomic_write_text(recorded, json.dumps(mine, indent=2, sort_keys=True))
         return
     record = json.loads(recorded.read_text())
-    differ = changed_settings(record, mine, _ADDED_LATER, ignored=_SELECTION)
+    differ = changed_settings(record, mine, _ADDED_LATER, ignored=_SELECTION + _OUTPUTS)
     budgets = [(k, old, new) for k, old, new in differ if k in _BUDGETS and isinstance(old, int)]
     shorter = [(k, old, new) for k, old, new in budgets if isinstance(new, int) and new < old]
     if shorter:
