@@ -369,7 +369,7 @@ def _evaluation_figure(runs: Runs, path: Path) -> bool:
 def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: Path | None = None) -> str:
     """Per seed: the first successful episode, and coverage and highest ball at fixed episode counts."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
-    marks = [m for m in (40, 100, 200, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
+    marks = [m for m in (40, 100, 200, 300, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
     holes = bool(_hole_rows(task))
     header = (
         "| agent | seed | episodes | first success | first eval success | successes | "
