@@ -83,7 +83,8 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
 
     Raising an episode budget (``episodes``, ``maze_episodes``, ``sac_episode_factor``) is allowed: the
     record takes the new value and the runs go on from where they stopped. So is another selection of jobs
-    (``tasks``, ``agents``, ``seeds``) and other ``information_maps``, which the record does not keep. A
+    (``tasks``, ``agents``, ``seeds``) and other ``information_maps``, which are not compared (the record keeps
+    the first it was given). A
     setting the recorded bench does not have (added to the bench after the folder was made) counts as what
     that bench did without it (``_ADDED_LATER``: one evaluation episode; any ``sac_her`` section, which none
     of its runs used); once accepted it is added to the record and compared from then on.
