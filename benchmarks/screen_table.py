@@ -105,8 +105,11 @@ def main() -> None:
         if not folder:
             parser.error(f"--run must look like LABEL=FOLDER, got {item!r}")
         for seed_folder in sorted(Path(folder).glob("seed*")):
-            if len(read_metrics(seed_folder / "metrics.csv")) < args.episodes:
-                continue  # not that far yet
+            if (
+                not (seed_folder / "metrics.csv").exists()
+                or len(read_metrics(seed_folder / "metrics.csv")) < args.episodes
+            ):
+                continue  # not that far yet (or not started)
             commit = from_git.get(seed_folder.resolve())
             if commit is not None:
                 path = f"{seed_folder.as_posix()}/checkpoint/agent.pt"
