@@ -145,6 +145,12 @@ class ExpectedFreeEnergy:
             raise ValueError(f"objective.dimension_scale_gain must be in (0, 1], got {config.dimension_scale_gain}")
         self.information_dimensions = _dimension_index(config.information_dimensions, dynamics, action_low.device)
         """``[K]`` state dimensions the information gain scores (None: all)."""
+        self._scored_columns = self.information_dimensions
+        """The prediction columns the closed-form estimators score: those dimensions, then the reward column
+        (the last, index ``obs_size``) if ``include_rewards``. Built once: ``_closed_form`` runs every CEM step."""
+        if self.information_dimensions is not None and config.include_rewards:
+            reward_column = self.information_dimensions.new_tensor([dynamics.obs_size])
+            self._scored_columns = torch.cat((self.information_dimensions, reward_column))
         self.dynamics, self.config = dynamics, config
         self.dimension_scale: Tensor | None = None
         """The ``running`` scale of each dimension's distance ``[D]`` (None until the first planned step)."""
@@ -334,11 +340,8 @@ class ExpectedFreeEnergy:
         """A closed-form estimator on the members' predictions along the shared trajectory, summed over H."""
         c = self.config
         mean, std = shared.prediction_mean, shared.prediction_std  # [E, N, H, S + 1]
-        if self.information_dimensions is not None:
-            scored = self.information_dimensions
-            if c.include_rewards:  # the reward is the last column
-                scored = torch.cat((scored, scored.new_tensor([mean.shape[-1] - 1])))
-            mean, std = mean.index_select(-1, scored), std.index_select(-1, scored)
+        if self._scored_columns is not None:
+            mean, std = mean.index_select(-1, self._scored_columns), std.index_select(-1, self._scored_columns)
         elif not c.include_rewards:
             mean, std = mean[..., :-1], std[..., :-1]
         fixed_std = self.dynamics.config.fixed_std
