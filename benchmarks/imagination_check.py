@@ -83,7 +83,6 @@ def buffer_composition(agent: Agent, env: gym.Env) -> dict[str, float]:
 def imagination_errors(agent: Agent, env: gym.Env) -> dict[str, list[float]]:
     """Per plan, the median over starts and members of |imagined - real ball| (m) after each of ``STEPS``, and
     (``"<plan> end y"``) the medians of the members' imagined and of the real ball y after the horizon."""
-    d, objective = agent.dynamics, agent.objective
     horizon = agent.config.planner.horizon
     hx, hy = env.unwrapped.layout.accessible_half_extents
     scale = np.array([hx, hy])
@@ -91,20 +90,15 @@ def imagination_errors(agent: Agent, env: gym.Env) -> dict[str, list[float]]:
     for name, push in PLANS.items():
         action = np.zeros(agent.action_size, dtype=np.float32)
         action[1] = push
-        plan = torch.as_tensor(np.tile(action, (horizon, 1)))
-        actions = d.normalize_action(objective.to_env_actions(plan.unsqueeze(0)))
+        plan = np.tile(action, (horizon, 1))
         errors, ends = [], []
         for x in STARTS_X:
             options = {"ball_position": (x, START_Y), "finger_position": (x, START_Y - FINGER_OFFSET)}
             obs, _ = env.reset(seed=1, options=options)
-            real = [env.step(action)[4]["ball_position"][:2] for _ in range(horizon)]
-            s = d.normalize_obs(torch.as_tensor(obs, dtype=torch.float32)).view(1, 1, -1).expand(d.members, 1, -1)
-            imagined = []
-            for t in range(horizon):
-                s = d.clip_state(d.predict(s, actions[:, t].unsqueeze(0))[0])
-                imagined.append((s * d.obs_std + d.obs_mean)[:, 0, :2].cpu().numpy() * scale)
-            errors.append(np.linalg.norm(np.array(imagined) - np.array(real)[:, None], axis=-1))  # [H, E]
-            ends.append((float(np.median(np.array(imagined)[-1, :, 1])), float(real[-1][1])))
+            real = np.array([env.step(action)[4]["ball_position"][:2] for _ in range(horizon)])  # [H, 2]
+            imagined = agent.imagine_plan(obs, plan)[:, 1:, :2].transpose(1, 0, 2) * scale  # [H, E, 2]
+            errors.append(np.linalg.norm(imagined - real[:, None], axis=-1))  # [H, E]
+            ends.append((float(np.median(imagined[-1, :, 1])), float(real[-1, 1])))
         stacked = np.stack(errors)  # [starts, H, E]
         out[name] = [float(np.median(stacked[:, k - 1])) for k in STEPS if k <= horizon]
         out[f"{name} end y"] = [float(np.median([e[0] for e in ends])), float(np.median([e[1] for e in ends]))]

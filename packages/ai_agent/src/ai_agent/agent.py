@@ -318,16 +318,24 @@ class Agent:
 
     @torch.no_grad()
     def imagined_observations(self) -> np.ndarray:
-        """What each member expects the last plan to do: ``[E, H + 1, S]`` raw observations.
-
-        Each member follows its own mean prediction (no sampling noise) from the state the plan was made
-        in, with the plan's actions, clipped like the imagined states.
-        """
+        """What each member expects the last plan to do: ``[E, H + 1, S]`` raw observations (see
+        :meth:`imagine_plan`), from the state the plan was made in."""
         if self.last_plan is None or self._last_state is None:
             raise RuntimeError("imagined_observations() needs a planned act() first (not a random-action step)")
+        return self._imagine_normalized(self._last_state, self.last_plan)
+
+    @torch.no_grad()
+    def imagine_plan(self, observation: np.ndarray, plan: np.ndarray | Tensor) -> np.ndarray:
+        """What each member expects ``plan`` (``[H, A]`` in [-1, 1]) to do from the raw ``observation``:
+        ``[E, H + 1, S]`` raw observations. Each member follows its own mean prediction (no sampling noise),
+        clipped like the imagined states."""
+        state = self.dynamics.normalize_obs(torch.as_tensor(observation, dtype=torch.float32, device=self.device))
+        return self._imagine_normalized(state, torch.as_tensor(plan, dtype=torch.float32, device=self.device))
+
+    def _imagine_normalized(self, state: Tensor, plan: Tensor) -> np.ndarray:
         d = self.dynamics
-        actions = d.normalize_action(self.objective.to_env_actions(self.last_plan))
-        s = self._last_state.view(1, 1, -1).expand(d.members, 1, -1)
+        actions = d.normalize_action(self.objective.to_env_actions(plan))
+        s = state.view(1, 1, -1).expand(d.members, 1, -1)
         states = [s]
         for t in range(actions.shape[0]):
             s = d.clip_state(d.predict(s, actions[t].view(1, 1, -1))[0])
