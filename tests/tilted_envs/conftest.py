@@ -11,7 +11,7 @@ import gymnasium as gym
 
 import tilted_envs
 
-TASKS = ["TiltedPushing-v0", "TiltedPushingMaze-v0"]
+TASKS = ["TiltedPushing-v0", "TiltedPushingMaze-v0", "TiltedPushing-v1", "TiltedPushingMaze-v1"]
 
 
 @pytest.fixture(params=TASKS)

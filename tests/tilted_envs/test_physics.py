@@ -212,3 +212,40 @@ def test_corner_pushes_the_ball_sideways(side: float) -> None:
     env.step(np.array([0.0, 0.5]))
     env.step(np.array([0.0, 0.5]))
     assert side * (env.ball_position_3d()[0] - b0[0]) > 0.01
+
+
+def _ball_after_episode(task: str, offset: float, push: float) -> tuple[float, float]:
+    """Ball (x, y) after 30 steps of a constant push from a ball resting ``offset`` m off the face's centre."""
+    env = make_unwrapped(task)
+    env.reset(seed=1, options={"ball_position": (offset, -0.15), "finger_position": (0.0, -0.18)})
+    for _ in range(30):
+        env.step(np.array([0.0, push, 0.0]))
+    x, y = env.ball_position_3d()[:2]
+    return float(x), float(y)
+
+
+@pytest.mark.parametrize("push", [0.0, 1.0])
+def test_v0_finger_turns_under_an_off_centre_ball_and_drops_it(push: float) -> None:
+    # v0's yaw servo yields to the ball's weight; the turned face rolls the ball further out until it falls.
+    assert _ball_after_episode("TiltedPushing-v0", 0.0, push)[1] > -0.16  # centred: held or carried up
+    assert _ball_after_episode("TiltedPushing-v0", 0.002, push)[1] < -0.22  # 2 mm off: at the bottom wall
+
+
+@pytest.mark.parametrize("offset", [0.002, 0.005, 0.008])
+def test_v1_finger_holds_an_off_centre_ball_like_the_original(offset: float) -> None:
+    # The original's arm does not yield: a ball anywhere on the 2 cm face stays there, held or pushed.
+    x, y = _ball_after_episode("TiltedPushing-v1", offset, 0.0)
+    assert y == pytest.approx(-0.155, abs=0.003) and x == pytest.approx(offset, abs=0.001)
+    x, y = _ball_after_episode("TiltedPushing-v1", offset, 1.0)
+    assert y > 0.2 and x == pytest.approx(offset, abs=0.001)  # carried to the top, through the target zone
+
+
+def test_v1_finger_yaws_like_v0() -> None:
+    yaws = []
+    for task in ("TiltedPushing-v0", "TiltedPushing-v1"):
+        env = make_unwrapped(task)
+        env.reset(seed=1)
+        env.step(np.array([0.0, 0.0, 0.2]))  # 0.6 rad/s for 0.25 s
+        yaws.append(env.finger_state()[0][2])
+    assert yaws[0] == pytest.approx(0.15, rel=0.02)
+    assert yaws[1] == pytest.approx(yaws[0], rel=0.01)

@@ -20,6 +20,7 @@ __all__ = [
     "AGENTS",
     "EPISODE_BUDGETS",
     "GOAL_SELECTION_STRATEGIES",
+    "KNOWN_TASKS",
     "PRESETS",
     "TASKS",
     "BenchConfig",
@@ -29,9 +30,17 @@ __all__ = [
     "make_bench_config",
 ]
 
-EPISODE_BUDGETS = {"TiltedPushing-v0": "episodes", "TiltedPushingMaze-v0": "maze_episodes"}
+EPISODE_BUDGETS = {
+    "TiltedPushing-v0": "episodes",
+    "TiltedPushingMaze-v0": "maze_episodes",
+    "TiltedPushing-v1": "episodes",
+    "TiltedPushingMaze-v1": "maze_episodes",
+}
 """The :class:`BenchConfig` field that holds each task's training episodes for the MPC agents."""
-TASKS = tuple(EPISODE_BUDGETS)
+KNOWN_TASKS = tuple(EPISODE_BUDGETS)
+"""Every task a bench can run (``--tasks``): both tasks in both versions (tilted_envs' registration)."""
+TASKS = ("TiltedPushing-v0", "TiltedPushingMaze-v0")
+"""The tasks a bench runs by default."""
 AGENTS = ("ai", "non-intrinsic", "sac", "sac-her")
 """``ai``: expected free energy with the information gain; ``non-intrinsic``: the same agent with the
 information term off; ``sac``: stable-baselines3's Soft Actor-Critic; ``sac-her``: SAC with Hindsight
@@ -147,7 +156,7 @@ class BenchConfig:
         or with ``base`` the episodes that correspond to ``base`` MPC-agent episodes (SAC's are
         ``sac_episode_factor`` times as many). Raises ValueError for a task the bench does not know."""
         if task not in EPISODE_BUDGETS:
-            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(TASKS)}")
+            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(KNOWN_TASKS)}")
         if base is None:
             base = getattr(self, EPISODE_BUDGETS[task])
         return base * self.sac_episode_factor if agent in SAC_AGENTS else base
@@ -275,8 +284,8 @@ def make_bench_config(preset: str = "default", overrides: list[str] | None = Non
 def validate(config: BenchConfig) -> None:
     """Check everything before any job starts; the errors name the value and what is allowed."""
     for task in config.tasks:
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(TASKS)}")
+        if task not in KNOWN_TASKS:
+            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(KNOWN_TASKS)}")
     for agent in config.agents:
         if agent not in AGENTS:
             raise ValueError(f"unknown agent {agent!r}; allowed: {', '.join(AGENTS)}")

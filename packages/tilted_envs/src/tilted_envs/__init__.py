@@ -2,7 +2,9 @@
 
 Importing the package registers ``TiltedPushing-v0`` and ``TiltedPushingMaze-v0``, and their goal-conditioned
 forms ``TiltedPushingGoal-v0`` and ``TiltedPushingMazeGoal-v0`` (``Dict`` observations and ``compute_reward``
-in the Gymnasium-Robotics convention, for Hindsight Experience Replay)::
+in the Gymnasium-Robotics convention, for Hindsight Experience Replay). The ``-v1`` ids of the same four
+differ in one constant: a finger whose yaw servo holds against the ball's weight (``finger_yaw_inertia``; the
+env class's *Version History* says why)::
 
     import gymnasium as gym
     import tilted_envs
@@ -24,7 +26,7 @@ from gymnasium.error import RegistrationError
 
 from tilted_envs.goal import TiltedPushingGoalEnv
 from tilted_envs.layouts import Rect, TableLayout, maze_layout, plain_layout
-from tilted_envs.tilted_pushing import TiltedPushingEnv
+from tilted_envs.tilted_pushing import STIFF_FINGER_YAW_INERTIA, TiltedPushingEnv
 
 __all__ = [
     "GOAL_TASKS",
@@ -41,14 +43,22 @@ __version__ = "0.1.0"
 #: Episode length of both tasks: 30 control steps of 0.25 s.
 EPISODE_STEPS = 30
 
-_ENVS = {
-    "TiltedPushing-v0": ("tilted_envs.tilted_pushing:TiltedPushingEnv", {"layout": "plain"}),
-    "TiltedPushingMaze-v0": ("tilted_envs.tilted_pushing:TiltedPushingEnv", {"layout": "maze"}),
-    "TiltedPushingGoal-v0": ("tilted_envs.goal:TiltedPushingGoalEnv", {"layout": "plain"}),
-    "TiltedPushingMazeGoal-v0": ("tilted_envs.goal:TiltedPushingGoalEnv", {"layout": "maze"}),
+_V0 = {
+    "TiltedPushing": ("tilted_envs.tilted_pushing:TiltedPushingEnv", {"layout": "plain"}),
+    "TiltedPushingMaze": ("tilted_envs.tilted_pushing:TiltedPushingEnv", {"layout": "maze"}),
+    "TiltedPushingGoal": ("tilted_envs.goal:TiltedPushingGoalEnv", {"layout": "plain"}),
+    "TiltedPushingMazeGoal": ("tilted_envs.goal:TiltedPushingGoalEnv", {"layout": "maze"}),
+}
+_ENVS = {f"{name}-v0": spec for name, spec in _V0.items()} | {
+    f"{name}-v1": (entry_point, {**kwargs, "finger_yaw_inertia": STIFF_FINGER_YAW_INERTIA})
+    for name, (entry_point, kwargs) in _V0.items()
 }
 #: The goal-conditioned id of each task.
-GOAL_TASKS = {"TiltedPushing-v0": "TiltedPushingGoal-v0", "TiltedPushingMaze-v0": "TiltedPushingMazeGoal-v0"}
+GOAL_TASKS = {
+    f"{task}-{version}": f"{goal}-{version}"
+    for task, goal in (("TiltedPushing", "TiltedPushingGoal"), ("TiltedPushingMaze", "TiltedPushingMazeGoal"))
+    for version in ("v0", "v1")
+}
 
 
 def _register(env_id: str, entry_point: str, kwargs: dict[str, Any]) -> None:

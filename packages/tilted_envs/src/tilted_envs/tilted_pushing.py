@@ -27,7 +27,13 @@ TABLE_HEIGHT = 0.70
 FINGER_MASS = 1.0
 """kg: heavy next to the 20 g ball, so contacts barely disturb the velocity-servoed finger (see ``mjcf``)."""
 FINGER_YAW_INERTIA = 1e-3
-"""kg m^2 about each principal axis of the finger; the yaw servo's gain is set from it for a one-step time constant."""
+"""kg m^2: the finger's default inertia about each principal axis (v0's). The yaw servo's gain is set from it
+for a one-step time constant, so it is also the servo's stiffness against the ball: at 1e-3 a ball resting 2 mm
+off the face's centre turns the finger enough (a tenth of a degree) to roll off within an episode."""
+STIFF_FINGER_YAW_INERTIA = 0.1
+"""kg m^2: the v1 tasks' finger inertia: 100 times v0's, so the yaw servo holds against the ball like the
+original's arm (a ball up to 9 mm off the face's centre stays on it for a whole episode, held or pushed) and
+still tracks its commanded yaw rate as v0's does (within 0.3 % after one step)."""
 OBSERVATION_MARGIN = 0.02
 """Slack (normalized units) of the ball-position bounds beyond the accessible area: contacts are soft."""
 FINGER_OBSERVATION_BOUND = 1.05
@@ -143,6 +149,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
     | `finger_height`         | 0.01      | height of the fingertip above the surface (m) |
     | `finger_limits`         | (0.15, 0.185) | finger workspace half-extents (m) |
     | `finger_rotation`       | True      | whether the finger can yaw (3-D action, 10-D observation) |
+    | `finger_mass`           | 1.0       | kg; the x/y servos' gain is mass / `physics_dt` (a one-step time constant) |
+    | `finger_yaw_inertia`    | 1e-3      | kg m^2 (v1: 0.1); yaw servo gain = inertia / `physics_dt`: its stiffness |
     | `max_speed`             | 0.15      | finger speed per axis at action 1 (m/s) |
     | `max_yaw`               | 0.3       | yaw range (rad) |
     | `max_yaw_rate`          | 3.0       | yaw rate at action 1 (rad/s) |
@@ -176,6 +184,10 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
       the unseeded global NumPy RNG.
 
     ## Version History
+    - v1: the finger's yaw servo holds against the ball (`finger_yaw_inertia=0.1`). In v0 (1e-3) the ball's
+      weight on a point off the face's centre turns the finger, the turned face rolls the ball further out,
+      and a ball resting 2 mm off centre falls off within an episode, held still or pushed; the original's arm
+      does not yield, and a ball on its face stays put anywhere on the face. Everything else is v0's.
     - v0: initial release.
     """
 
@@ -200,6 +212,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         finger_height: float = 0.01,
         finger_limits: tuple[float, float] = (0.15, 0.185),
         finger_rotation: bool = True,
+        finger_mass: float = FINGER_MASS,
+        finger_yaw_inertia: float = FINGER_YAW_INERTIA,
         max_speed: float = 0.15,
         max_yaw: float = 0.3,
         max_yaw_rate: float = 3.0,
@@ -243,6 +257,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
             "ball_radius": ball_radius,
             "ball_mass": ball_mass,
             "finger_height": finger_height,
+            "finger_mass": finger_mass,
+            "finger_yaw_inertia": finger_yaw_inertia,
             "max_speed": max_speed,
             "ball_velocity_scale": ball_velocity_scale,
             "control_dt": control_dt,
@@ -292,6 +308,8 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         self.finger_height = float(finger_height)
         self.finger_limits = (float(finger_limits[0]), float(finger_limits[1]))
         self.finger_rotation = bool(finger_rotation)
+        self.finger_mass = float(finger_mass)
+        self.finger_yaw_inertia = float(finger_yaw_inertia)
         self.observation_names = tuple(n for n in OBSERVATION_NAMES if self.finger_rotation or "yaw" not in n)
         """The name of every observation row (``OBSERVATION_NAMES``, less the yaw rows without rotation)."""
         self.max_speed = float(max_speed)
@@ -334,8 +352,9 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         # The finger is heavy next to the 20 g ball and its servos have a time constant (mass / kv) of one
         # physics step, so contacts barely disturb it: a stiff, velocity-tracking pusher like the original
         # arm. A faster servo than the step makes the finger's velocity jump within one step, and the soft
-        # contact then throws the ball off the face; a slower one lags the command.
-        finger_mass, finger_inertia, servo_time = FINGER_MASS, FINGER_YAW_INERTIA, self.physics_dt
+        # contact then throws the ball off the face; a slower one lags the command. The gain is also the
+        # servo's stiffness against the ball's load, which the yaw inertia sets (FINGER_YAW_INERTIA).
+        finger_mass, finger_inertia, servo_time = self.finger_mass, self.finger_yaw_inertia, self.physics_dt
         yaw_joint = yaw_act = ""
         if self.finger_rotation:
             yaw_joint = f'<joint name="finger_yaw" type="hinge" axis="0 0 1" range="{-self.max_yaw} {self.max_yaw}"/>'

@@ -23,7 +23,7 @@ from ai_agent.files import atomic_write_text, load_checkpoint
 from ai_agent.loop import RUN_STATE, find_checkpoint, read_final_evaluation
 from baselines.bench.executor import available_cores
 from baselines.bench.publish import relative_command
-from baselines.config import AGENTS, TASKS
+from baselines.config import AGENTS, KNOWN_TASKS
 from baselines.runner import TIMING_FIELDS, code_commit, read_metrics, read_segments
 
 __all__ = ["RunSummary", "collect", "write_report"]
@@ -102,7 +102,7 @@ class RunSummary:
 def collect(bench: Path) -> dict[tuple[str, str], list[RunSummary]]:
     """Every run with at least one episode of metrics, by (task, agent), seeds in order."""
     runs: dict[tuple[str, str], list[RunSummary]] = {}
-    for task in TASKS:
+    for task in KNOWN_TASKS:
         for agent in AGENTS:
             folder = bench / task / agent
             if not folder.is_dir():
@@ -252,7 +252,7 @@ def _curves(
     ``zone`` shades the target zone's band of ball heights."""
     import matplotlib.pyplot as plt
 
-    tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
+    tasks = [t for t in KNOWN_TASKS if any(k[0] == t for k in runs)]
     fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 4), squeeze=False)
     drawn = False
     for ax, task in zip(axes[0], tasks, strict=True):
@@ -331,7 +331,7 @@ def _evaluation_figure(runs: Runs, path: Path) -> bool:
     task. Seeds are compared at the evaluations they all have."""
     import matplotlib.pyplot as plt
 
-    tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
+    tasks = [t for t in KNOWN_TASKS if any(k[0] == t for k in runs)]
     panels = [(key, axis) for key in ("eval_return", "eval_success") for axis in ("episodes", "env_steps")]
     fig, axes = plt.subplots(len(tasks), 4, figsize=(20, 4 * len(tasks)), squeeze=False)
     drawn = False
@@ -516,7 +516,7 @@ def identical_across_tasks(runs: dict[tuple[str, str], list[RunSummary]]) -> lis
     """Agents whose runs gave the same metrics (timings aside) on every task, seed by seed."""
     same = []
     for agent in AGENTS:
-        groups = [runs.get((task, agent), []) for task in TASKS]
+        groups = [runs[(task, agent)] for task in KNOWN_TASKS if (task, agent) in runs]
         if len(groups) < 2 or not all(groups) or len({len(g) for g in groups}) > 1:
             continue
 
@@ -707,7 +707,7 @@ def _identical_note(runs: Runs) -> list[str]:
 def _task_tables(bench: Path, runs: Runs) -> list[str]:
     """One section per task that has runs: the table over seeds, then the one per seed."""
     lines: list[str] = []
-    for task in TASKS:
+    for task in KNOWN_TASKS:
         if any(k[0] == task for k in runs):
             lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs, bench)]
     return lines
@@ -741,7 +741,7 @@ def _successes_figure(runs: Runs, path: Path) -> None:
     """Cumulative training successes against training episodes, one line per seed, one panel per task."""
     import matplotlib.pyplot as plt
 
-    tasks = [t for t in TASKS if any(k[0] == t for k in runs)]
+    tasks = [t for t in KNOWN_TASKS if any(k[0] == t for k in runs)]
     fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 4), squeeze=False)
     for ax, task in zip(axes[0], tasks, strict=True):
         for agent in AGENTS:
@@ -791,7 +791,7 @@ def _diagnostics_section(runs: Runs, figures: Path) -> list[str]:
 def _visits_section(runs: Runs, figures: Path) -> list[str]:
     """The visitation maps of each task, drawn and linked."""
     lines = ["## Where the ball went", ""]
-    for task in TASKS:
+    for task in KNOWN_TASKS:
         if _visits(task, runs, figures / f"visits_{task}.png"):
             lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
     return lines
@@ -804,7 +804,7 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
     import matplotlib.pyplot as plt
 
     lines: list[str] = []
-    for task in TASKS:
+    for task in KNOWN_TASKS:
         rows = _hole_rows(task)
         groups = {a: runs.get((task, a), []) for a in AGENTS}
         groups = {
