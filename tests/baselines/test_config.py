@@ -42,6 +42,8 @@ def test_each_task_trains_for_its_own_budget_and_an_unknown_task_is_named() -> N
     assert config.episodes_for("TiltedPushingMaze-v0", "non-intrinsic") == 11
     assert config.episodes_for("TiltedPushingMaze-v0", "sac") == 33
     assert config.episodes_for("TiltedPushingMaze-v0", "sac-her", base=5) == 15  # --until 5
+    assert config.episodes_for("TiltedPushing-v1", "ai") == 7  # both versions of a task share its budget
+    assert config.episodes_for("TiltedPushingMaze-v1", "sac") == 33
     # A task whose id merely contains "Maze" is not the Maze: no budget is guessed from a name.
     for task in ("TiltedPushingMazeGoal-v0", "Pendulum-v1"):
         with pytest.raises(ValueError, match=f"unknown task '{task}'; allowed: TiltedPushing-v0, TiltedPushingMaze-v0"):
