@@ -14,12 +14,14 @@ after 1, 3, 5 and 10 steps (m), and the ball's y after the horizon, imagined (me
 
 It also gives the buffer's composition: the fraction of its steps with the ball below the finger's reach
 (y < -0.20 m), on the finger's face (|dx| < 2 cm, 1.5 cm < dy < 3.5 cm of the fingertip), at rest there
-(|a_y| < 0.25), and pushed up there (a_y > 0.5).
+(|a_y| < 0.25), and pushed up there (a_y > 0.5); of the steps with the ball on the face, the fraction
+whose next step still has it there, and the longest such stretch of an episode (median and maximum).
 
 ``--fit SPEC`` fits a fresh model (the checkpoint's settings otherwise) on the buffer less its last
 ``--holdout`` episodes for ``--steps`` gradient steps, and checks it the same way. SPEC is a comma-separated
 list of ``hidden=64-64`` (the transition MLP's widths), ``levels=5`` (the multi-step loss), ``batch=16``
-(windows per step), ``std=fixed|learned``, ``data=all|in-reach`` (``in-reach``: each episode cut at the
+(windows per step), ``std=fixed|learned``, ``relative=on|off`` (the ball's position relative to the
+fingertip as an extra input: ``model.input_differences``), ``data=all|in-reach`` (``in-reach``: each episode cut at the
 first step that leaves the ball below the finger's reach) and ``scripted=N`` (N episodes added to the fitting
 data: a third each of hold, push and push/2 with N(0, 0.1) action noise, from the env's own resets,
 seeds 1000 ...); e.g. ``--fit hidden=64-64 --fit hidden=200-200-200 --fit data=in-reach``.
@@ -60,6 +62,14 @@ def finger_columns(obs_size: int) -> tuple[int, int]:
     return (6, 7) if obs_size == 10 else (4, 5)
 
 
+def relative_ball(env: gym.Env, obs_size: int) -> tuple[tuple[float, ...], ...]:
+    """``model.input_differences`` that give the model the ball's position relative to the fingertip."""
+    hx, hy = env.unwrapped.layout.accessible_half_extents
+    lx, ly = env.unwrapped.finger_limits
+    fx_col, fy_col = finger_columns(obs_size)
+    return ((0, fx_col, lx / hx), (1, fy_col, ly / hy))
+
+
 def buffer_composition(agent: Agent, env: gym.Env) -> dict[str, float]:
     """Where the ball was in the buffer's steps, relative to the finger's reach and face."""
     hx, hy = env.unwrapped.layout.accessible_half_extents
@@ -67,16 +77,34 @@ def buffer_composition(agent: Agent, env: gym.Env) -> dict[str, float]:
     fx_col, fy_col = finger_columns(agent.obs_size)
     obs = np.concatenate([e.observations[:-1] for e in agent.buffer.episodes])
     act = np.concatenate([e.actions for e in agent.buffer.episodes])
-    ball_x, ball_y = obs[:, 0] * hx, obs[:, 1] * hy
-    dx, dy = ball_x - obs[:, fx_col] * lx, ball_y - obs[:, fy_col] * ly
-    on_face = (np.abs(dx) < 0.02) & (dy > 0.015) & (dy < 0.035)
+    on_face = _on_face(obs, hx, hy, lx, ly, fx_col, fy_col)
+    ball_y = obs[:, 1] * hy
+    # Per episode: does the ball stay on the face from one step to the next, and for how long at most.
+    stays, longest = [], []
+    for e in agent.buffer.episodes:
+        face = _on_face(e.observations, hx, hy, lx, ly, fx_col, fy_col)
+        stays.append(face[1:][face[:-1]])
+        run = best = 0
+        for f in face:
+            run = run + 1 if f else 0
+            best = max(best, run)
+        longest.append(best)
     return {
         "steps": float(len(obs)),
         "out_of_reach": float(np.mean(ball_y < REACH_Y)),
         "on_finger": float(np.mean(on_face)),
         "at_rest_on_finger": float(np.mean(on_face & (np.abs(act[:, 1]) < 0.25))),
         "pushed_up_on_finger": float(np.mean(on_face & (act[:, 1] > 0.5))),
+        "stays_on_finger": float(np.mean(np.concatenate(stays))),
+        "longest_on_finger_median": float(np.median(longest)),
+        "longest_on_finger_max": float(np.max(longest)),
     }
+
+
+def _on_face(obs: np.ndarray, hx: float, hy: float, lx: float, ly: float, fx_col: int, fy_col: int) -> np.ndarray:
+    """Which observations (rows) have the ball on the finger's face."""
+    dx, dy = obs[:, 0] * hx - obs[:, fx_col] * lx, obs[:, 1] * hy - obs[:, fy_col] * ly
+    return np.asarray((np.abs(dx) < 0.02) & (dy > 0.015) & (dy < 0.035))
 
 
 @torch.no_grad()
@@ -139,11 +167,14 @@ def fresh_fit(base: Agent, spec: str, steps: int, holdout: int, env: gym.Env) ->
     """A new model with ``spec``'s settings fitted on the buffer less its last ``holdout`` episodes; returns it,
     its fitting seconds and mean loss."""
     settings = dict(item.split("=", 1) for item in spec.split(","))
-    unknown = set(settings) - {"hidden", "levels", "batch", "std", "data", "scripted"}
+    unknown = set(settings) - {"hidden", "levels", "batch", "std", "data", "scripted", "relative"}
     if unknown:
         raise ValueError(
-            f"unknown --fit keys {sorted(unknown)} in {spec!r}; allowed: hidden, levels, batch, std, data, scripted"
+            f"unknown --fit keys {sorted(unknown)} in {spec!r}; allowed: hidden, levels, batch, std, data, scripted,"
+            " relative"
         )
+    if settings.get("relative", "off") not in ("on", "off"):
+        raise ValueError(f"--fit relative must be 'on' or 'off', got {settings['relative']!r}")
     if settings.get("std", "fixed") not in ("fixed", "learned"):
         raise ValueError(f"--fit std must be 'fixed' or 'learned', got {settings['std']!r}")
     if settings.get("data", "all") not in ("all", "in-reach"):
@@ -154,6 +185,8 @@ def fresh_fit(base: Agent, spec: str, steps: int, holdout: int, env: gym.Env) ->
     )
     if settings.get("std") == "learned":
         model = dataclasses.replace(model, fixed_std=None, min_std=0.01)
+    if settings.get("relative") == "on":
+        model = dataclasses.replace(model, input_differences=relative_ball(env, base.obs_size))
     training = dataclasses.replace(
         c.training,
         multi_step=int(settings.get("levels", c.training.multi_step)),
@@ -194,7 +227,10 @@ def main() -> None:
         print(
             f"{args.checkpoint}: {len(base.buffer)} episodes, {composition['steps']:.0f} steps; ball out of reach "
             f"in {composition['out_of_reach']:.1%}, on the finger in {composition['on_finger']:.1%}, at rest on it "
-            f"in {composition['at_rest_on_finger']:.1%}, pushed up on it in {composition['pushed_up_on_finger']:.1%}"
+            f"in {composition['at_rest_on_finger']:.1%}, pushed up on it in {composition['pushed_up_on_finger']:.1%};"
+            f" a ball on it is still on it a step later in {composition['stays_on_finger']:.1%}, and stays on it"
+            f" for at most {composition['longest_on_finger_median']:.0f} steps in the median episode"
+            f" ({composition['longest_on_finger_max']:.0f} in the longest)"
         )
     print(
         "members' imagined ball vs the real one (m, median over 5 starts and the members) after "

@@ -82,3 +82,37 @@ def test_normalizer_is_the_identity_before_data_and_round_trips_its_state() -> N
         np.testing.assert_array_equal(getattr(clone, name), getattr(norm, name))
     with pytest.raises(ValueError, match="non-finite"):
         norm.update([[np.nan, 0.0]])
+
+
+def test_input_differences_append_the_raw_difference_of_two_columns() -> None:
+    from ai_agent.config import ModelConfig
+    from ai_agent.models import EnsembleDynamics
+
+    config = ModelConfig(input_differences=((0, 2, 0.5), (1, 2)))
+    dynamics = EnsembleDynamics(3, 1, config)
+    rng = np.random.default_rng(0)
+    obs = rng.normal([1.0, -2.0, 3.0], [0.5, 2.0, 4.0], size=(200, 3))
+    dynamics.update_normalizers(obs, rng.normal(size=(199, 1)), np.zeros(199))
+    raw = torch.as_tensor(obs[:7], dtype=torch.float32)
+    features = dynamics.features(dynamics.normalize_obs(raw))
+    assert features.shape == (7, 5)
+    std = dynamics.obs_std
+    torch.testing.assert_close(features[:, 3], (raw[:, 0] - 0.5 * raw[:, 2]) / std[0], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(features[:, 4], (raw[:, 1] - raw[:, 2]) / std[1], atol=1e-4, rtol=1e-4)
+    mean, _ = dynamics.predict(dynamics.normalize_obs(raw).unsqueeze(0), torch.zeros(1, 7, 1))
+    assert mean.shape == (config.members, 7, 3)
+    # Without differences the state input is the state itself.
+    assert EnsembleDynamics(3, 1, ModelConfig()).features(raw) is raw
+
+
+@pytest.mark.parametrize(
+    ("value", "names"),
+    [("[[0, 9]]", "outside the 3-D"), ("[[0]]", r"entry \[0\]"), ("[0, 1]", "entry 0"), ('"a"', "list of")],
+)
+def test_input_differences_reject_bad_entries_by_name(value: str, names: str) -> None:
+    from ai_agent.config import ModelConfig, apply_overrides
+    from ai_agent.models import EnsembleDynamics
+
+    with pytest.raises(ValueError, match=names):
+        config = apply_overrides(ModelConfig(), [f"input_differences={value}"])
+        EnsembleDynamics(3, 1, config)

@@ -56,6 +56,13 @@ class ModelConfig:
     """Floor of the action normalizer's std (raw units)."""
     reward_min_std: float = 0.1
     """Floor of the reward normalizer's std (raw units): the sparse reward is 0 until the first success."""
+    input_differences: tuple[tuple[float, ...], ...] = ()
+    """Extra model inputs, each ``[i, j, k]``: the observation's column i minus k times column j (k = 1 if
+    left out), divided by column i's normalizer std. Whether the tilted tasks' ball rides the finger depends
+    on the ball's position relative to the fingertip, which the network otherwise has to compute from two
+    differently scaled inputs; ``[[0, 6, 0.652], [1, 7, 0.698]]`` gives it that position directly (the ball's
+    and the finger's observation scales are 0.23 / 0.15 m in x, 0.265 / 0.185 m in y). Empty: none (the
+    original)."""
     imagined_state_bounds: Literal["seen", "space", "none"] = "seen"
     """Where imagined states are clipped (a safeguard against a diverging model): ``seen``, the range of every
     state observed so far (the agent then expects information only inside that range, so its frontier moves
@@ -410,6 +417,24 @@ def _set(config: Any, key: str, value: Any) -> None:
     setattr(target, name, _coerce(key, value, hint))
 
 
+def _differences(key: str, value: Any) -> tuple[tuple[float, ...], ...]:
+    """``model.input_differences``: a list of ``[i, j]`` or ``[i, j, k]`` (columns i, j ints, k a number)."""
+    example = "e.g. [[0, 6, 0.652], [1, 7, 0.698]]"
+    if not isinstance(value, list | tuple):
+        raise ValueError(f"{key} must be a list of [i, j] or [i, j, k] entries, {example}; got {value!r}")
+    out = []
+    for entry in value:
+        ok = isinstance(entry, list | tuple) and len(entry) in (2, 3)
+        ok = ok and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in entry[:2])
+        ok = ok and (len(entry) == 2 or (isinstance(entry[2], int | float) and not isinstance(entry[2], bool)))
+        if not ok:
+            raise ValueError(
+                f"{key}: entry {entry!r} must be [i, j] or [i, j, k] with columns i, j >= 0 and a number k, {example}"
+            )
+        out.append((int(entry[0]), int(entry[1]), float(entry[2]) if len(entry) == 3 else 1.0))
+    return tuple(out)
+
+
 def _coerce(key: str, value: Any, hint: Any) -> Any:
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin is Literal:
@@ -428,6 +453,8 @@ def _coerce(key: str, value: Any, hint: Any) -> Any:
             except ValueError as e:
                 errors.append(str(e))
         raise ValueError("; ".join(errors))
+    if origin is tuple and args and typing.get_origin(args[0]) is tuple:
+        return _differences(key, value)
     if origin is tuple:
         if not isinstance(value, list | tuple) or not all(isinstance(v, int) for v in value):
             raise ValueError(f"{key} must be a list of ints, e.g. [64, 64]; got {value!r}")

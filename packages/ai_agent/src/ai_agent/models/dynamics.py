@@ -83,7 +83,16 @@ class EnsembleDynamics(nn.Module):
             raise ValueError(f"model.members must be >= 1, got {config.members}")
         self.obs_size, self.action_size, self.members = obs_size, action_size, config.members
         self.config = config
-        inputs = obs_size + action_size
+        self.differences = tuple(
+            (int(d[0]), int(d[1]), float(d[2]) if len(d) > 2 else 1.0) for d in config.input_differences
+        )
+        for i, j, _ in self.differences:
+            if not (0 <= i < obs_size and 0 <= j < obs_size):
+                raise ValueError(
+                    f"model.input_differences entry ({i}, {j}) names a column outside the {obs_size}-D observation"
+                    f" (allowed: 0 ... {obs_size - 1})"
+                )
+        inputs = obs_size + len(self.differences) + action_size
         self.transition = EnsembleMLP(
             config.members, inputs, obs_size, config.dynamics_hidden, config.activation,
             fixed_std=config.fixed_std, min_std=config.min_std, max_std=config.max_std,
@@ -148,14 +157,22 @@ class EnsembleDynamics(nn.Module):
         return torch.clamp(state, self.state_low, self.state_high)
 
     # ------------------------------------------------------------------ prediction
+    def features(self, state: Tensor) -> Tensor:
+        """The models' state input: ``state`` plus ``model.input_differences``' columns (``[..., S + D]``)."""
+        if not self.differences:
+            return state
+        raw = state * self.obs_std + self.obs_mean
+        extra = [(raw[..., i] - k * raw[..., j]) / self.obs_std[i] for i, j, k in self.differences]
+        return torch.cat((state, torch.stack(extra, dim=-1)), dim=-1)
+
     def predict(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         """Next-state mean and std: ``[E or 1, B, S]`` and ``[E or 1, B, A]`` -> ``[E, B, S]`` each."""
-        delta, std = self.transition(_cat_members(state, action))
+        delta, std = self.transition(_cat_members(self.features(state), action))
         return state + delta, std
 
     def predict_reward(self, next_state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         """Reward mean and std for ``[E or 1, B, S]``, ``[E or 1, B, A]`` -> ``[E, B, 1]`` each."""
-        mean_std: tuple[Tensor, Tensor] = self.reward(_cat_members(next_state, action))
+        mean_std: tuple[Tensor, Tensor] = self.reward(_cat_members(self.features(next_state), action))
         return mean_std
 
     def imagine(self, state: Tensor, actions: Tensor, generator: torch.Generator | None = None) -> Rollout:
