@@ -71,10 +71,7 @@ def plan_families(horizon: int, action_size: int, generator: torch.Generator) ->
 @torch.no_grad()
 def score(agent: Agent, env: gym.Env, std: float, dims: str, estimator: str) -> dict[str, float]:
     """The table's cells for one (std, dims) setting."""
-    for mlp in (agent.dynamics.transition, agent.dynamics.reward):
-        if mlp.fixed_std is None:
-            raise ValueError("the checkpoint's model learns its std; --std applies to a fixed-std model only")
-        mlp.fixed_std = std
+    agent.dynamics.set_fixed_std(std)
     settings = dataclasses.replace(
         agent.config.objective,
         information_dimensions=None if dims == "all" else BALL_DIMENSIONS,
@@ -122,6 +119,8 @@ def main() -> None:
         if not std > 0:
             parser.error(f"--std must be > 0, got {std}")
     agent = Agent.load(args.checkpoint)
+    if agent.config.model.fixed_std is None:
+        parser.error(f"{args.checkpoint}'s model learns its std: --std applies to a fixed-std model only")
     env = gym.make(args.env)
     results: dict[str, dict[str, float]] = {}
     header = None

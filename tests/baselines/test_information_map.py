@@ -125,3 +125,30 @@ def test_the_command_names_a_bad_grid_and_a_folder_that_is_not_a_run(
     with pytest.raises(SystemExit):
         main([str(tmp_path)])
     assert "is not a bench run folder" in capsys.readouterr().err
+
+
+def test_a_map_scores_a_fixed_std_model_with_another_std_and_puts_it_back() -> None:
+    import gymnasium as gym
+
+    import tilted_envs  # noqa: F401
+    from ai_agent import Agent
+    from ai_agent.config import make_config
+    from baselines.information_map import information_map
+
+    env = gym.make("TiltedPushing-v1")
+    small = ["planner.horizon=4", "planner.candidates=20", "planner.iterations=2", "planner.proposals=0"]
+    agent = Agent(env.observation_space, env.action_space, make_config("fast", small))
+    xs, ys = np.array([0.0]), np.array([-0.15, 0.1])
+    preset = information_map(agent, env, xs, ys)
+    wide = information_map(agent, env, xs, ys, objective_overrides=["model.fixed_std=0.1"])
+    # A wider noise explains the members' disagreement as noise: less information, none of it clamped.
+    assert np.all(wide["information_gain"] < preset["information_gain"])
+    assert np.all(wide["saturated_fraction"] <= preset["saturated_fraction"])
+    assert agent.dynamics.config.fixed_std == agent.dynamics.transition.fixed_std == 1e-3
+    with pytest.raises(ValueError, match=r"only model\.fixed_std"):
+        information_map(agent, env, xs, ys, objective_overrides=["model.members=3"])
+    with pytest.raises(ValueError, match="must be a number, got 'wide'"):
+        information_map(agent, env, xs, ys, objective_overrides=["model.fixed_std=wide"])
+    with pytest.raises(ValueError, match="must be > 0"):
+        information_map(agent, env, xs, ys, objective_overrides=["model.fixed_std=0"])
+    assert agent.dynamics.config.fixed_std == 1e-3

@@ -57,11 +57,46 @@ def information_map(
 
     ``agent`` is an :class:`ai_agent.Agent`, ``env`` a tilted task (a separate instance from the one it
     trains on: resets move its generator). ``objective_overrides`` (``objective.KEY=VALUE``) score the same
-    model with another objective: what a change of the information term would see. Returns arrays
+    model with another objective: what a change of the information term would see; ``model.fixed_std=VALUE``
+    scores a fixed-std model with another std (put back afterwards). Returns arrays
     ``[len(ys), len(xs)]``: ``information_gain``, ``extrinsic`` and ``saturated_fraction``, and
     ``[len(ys), len(xs), D]``: ``divergence`` and ``saturated`` per dimension (the state's rows, then the
     reward).
     """
+    items = list(objective_overrides or [])
+    model_items = [item for item in items if item.startswith("model.")]
+    if not model_items:
+        return _plan_over_grid(agent, env, xs, ys, reset_seed, seed, progress, items)
+    std = None
+    for item in model_items:
+        key, _, value = item.partition("=")
+        if key.strip() != "model.fixed_std":
+            raise ValueError(f"of the model's settings only model.fixed_std changes what the map scores, got {item!r}")
+        try:
+            std = float(value)
+        except ValueError:
+            raise ValueError(f"model.fixed_std must be a number, got {value!r}") from None
+    assert std is not None
+    before = agent.dynamics.config.fixed_std
+    agent.dynamics.set_fixed_std(std)
+    try:
+        others = [item for item in items if item not in model_items]
+        return _plan_over_grid(agent, env, xs, ys, reset_seed, seed, progress, others)
+    finally:
+        agent.dynamics.set_fixed_std(before)
+
+
+def _plan_over_grid(
+    agent: Any,
+    env: Any,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    reset_seed: int,
+    seed: int,
+    progress: bool,
+    objective_overrides: list[str],
+) -> dict[str, Any]:
+    """:func:`information_map` with the model as it is."""
     import torch
     from tqdm import tqdm
 
@@ -74,7 +109,9 @@ def information_map(
         own = []
         for item in objective_overrides or []:
             if not item.startswith("objective."):
-                raise ValueError(f"only objective.KEY=VALUE settings change what the map scores, got {item!r}")
+                raise ValueError(
+                    f"only objective.KEY=VALUE settings and model.fixed_std change what the map scores, got {item!r}"
+                )
             own.append(item.removeprefix("objective."))
         apply_overrides(settings, own)
         objective = ExpectedFreeEnergy(agent.dynamics, settings, objective.action_low, objective.action_high)
@@ -406,7 +443,8 @@ def main(argv: list[str] | None = None) -> None:
         action="append",
         default=[],
         metavar="objective.KEY=VALUE",
-        help="score the run's model with another objective setting (repeatable), e.g. objective.estimator=pairwise_kl",
+        help="score the run's model with another objective setting (repeatable), e.g. objective.estimator=pairwise_kl;"
+        " model.fixed_std=VALUE scores a fixed-std model with another std",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)

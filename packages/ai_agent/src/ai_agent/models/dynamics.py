@@ -114,6 +114,16 @@ class EnsembleDynamics(nn.Module):
         self.space_bounds: tuple[np.ndarray, np.ndarray] | None = None
         """Raw (low, high) of the observation space, for ``model.imagined_state_bounds = "space"``."""
 
+    def set_fixed_std(self, std: float) -> None:
+        """Change a fixed-std model's predictive std (``model.fixed_std``) in place: what its predictions,
+        the information term and the clamp's cap assume. The fitted means do not depend on it (the loss is
+        then a scaled squared error, and Adam's steps do not depend on the loss's scale)."""
+        if self.config.fixed_std is None:
+            raise ValueError("this model learns its std (model.fixed_std = None): there is no fixed std to change")
+        if not std > 0:
+            raise ValueError(f"model.fixed_std must be > 0, got {std!r}")
+        self.config.fixed_std = self.transition.fixed_std = self.reward.fixed_std = float(std)
+
     # ------------------------------------------------------------------ normalization
     def update_normalizers(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray) -> None:
         """Fold one episode's raw data into the statistics and refresh the tensors and state bounds."""
