@@ -44,11 +44,12 @@ import torch
 import tilted_envs  # noqa: F401  (registers the tasks)
 from ai_agent import Agent
 from ai_agent.training import Episode, ModelFitter, ReplayBuffer
+from baselines.information_map import FINGER_OFFSET
 
 STARTS_X = (-0.1, -0.05, 0.0, 0.05, 0.1)
 """Ball x starts (m) in the start row."""
-START_Y, FINGER_OFFSET = -0.15, 0.03
-"""The start row's ball y (m) and the finger's distance below the ball, as at a reset."""
+START_Y = -0.15
+"""The start row's ball y (m); the finger starts ``FINGER_OFFSET`` below the ball, as at a reset."""
 PLANS = {"hold": 0.0, "push": 1.0, "push/2": 0.5}
 """Constant plans: the action's y component (the rest 0)."""
 REACH_Y = -0.20
@@ -77,18 +78,19 @@ def buffer_composition(agent: Agent, env: gym.Env) -> dict[str, float]:
     fx_col, fy_col = finger_columns(agent.obs_size)
     obs = np.concatenate([e.observations[:-1] for e in agent.buffer.episodes])
     act = np.concatenate([e.actions for e in agent.buffer.episodes])
-    on_face = _on_face(obs, hx, hy, lx, ly, fx_col, fy_col)
     ball_y = obs[:, 1] * hy
     # Per episode: does the ball stay on the face from one step to the next, and for how long at most.
-    stays, longest = [], []
+    faces, stays, longest = [], [], []
     for e in agent.buffer.episodes:
         face = _on_face(e.observations, hx, hy, lx, ly, fx_col, fy_col)
+        faces.append(face[:-1])
         stays.append(face[1:][face[:-1]])
         run = best = 0
         for f in face:
             run = run + 1 if f else 0
             best = max(best, run)
         longest.append(best)
+    on_face = np.concatenate(faces)
     return {
         "steps": float(len(obs)),
         "out_of_reach": float(np.mean(ball_y < REACH_Y)),

@@ -37,13 +37,12 @@ import torch
 import tilted_envs  # noqa: F401  (registers the tasks)
 from ai_agent import Agent
 from ai_agent.objectives.free_energy import NESTED_ESTIMATORS, ExpectedFreeEnergy
+from baselines.information_map import FINGER_OFFSET
 
 STARTS_X = (-0.1, 0.0, 0.1)
 """Ball x starts (m)."""
 STARTS = {"start row": -0.15, "y=+0.10": 0.10, "out of reach": -0.24}
 """Ball y starts (m); the out-of-reach ball is dropped and settles at the bottom wall."""
-FINGER_OFFSET = 0.03
-"""The finger's distance below a ball it holds (m), as at a reset."""
 BALL_DIMENSIONS = (0, 1, 2, 3)
 """The ball's position and velocity columns of the tilted tasks' observation."""
 

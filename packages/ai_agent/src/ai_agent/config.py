@@ -417,8 +417,9 @@ def _set(config: Any, key: str, value: Any) -> None:
     setattr(target, name, _coerce(key, value, hint))
 
 
-def _differences(key: str, value: Any) -> tuple[tuple[float, ...], ...]:
-    """``model.input_differences``: a list of ``[i, j]`` or ``[i, j, k]`` (columns i, j ints, k a number)."""
+def parse_input_differences(key: str, value: Any) -> tuple[tuple[int, int, float], ...]:
+    """``model.input_differences`` as ``(i, j, k)`` triples, from a list of ``[i, j]`` or ``[i, j, k]`` entries
+    (columns i, j ints, k a number, 1 where left out)."""
     example = "e.g. [[0, 6, 0.652], [1, 7, 0.698]]"
     if not isinstance(value, list | tuple):
         raise ValueError(f"{key} must be a list of [i, j] or [i, j, k] entries, {example}; got {value!r}")
@@ -454,7 +455,7 @@ def _coerce(key: str, value: Any, hint: Any) -> Any:
                 errors.append(str(e))
         raise ValueError("; ".join(errors))
     if origin is tuple and args and typing.get_origin(args[0]) is tuple:
-        return _differences(key, value)
+        return parse_input_differences(key, value)
     if origin is tuple:
         if not isinstance(value, list | tuple) or not all(isinstance(v, int) for v in value):
             raise ValueError(f"{key} must be a list of ints, e.g. [64, 64]; got {value!r}")

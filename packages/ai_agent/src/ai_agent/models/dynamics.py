@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from ai_agent.config import ModelConfig
+from ai_agent.config import ModelConfig, parse_input_differences
 from ai_agent.models.ensemble import EnsembleMLP
 from ai_agent.models.normalizer import RunningNormalizer
 
@@ -83,9 +83,7 @@ class EnsembleDynamics(nn.Module):
             raise ValueError(f"model.members must be >= 1, got {config.members}")
         self.obs_size, self.action_size, self.members = obs_size, action_size, config.members
         self.config = config
-        self.differences = tuple(
-            (int(d[0]), int(d[1]), float(d[2]) if len(d) > 2 else 1.0) for d in config.input_differences
-        )
+        self.differences = parse_input_differences("model.input_differences", config.input_differences)
         for i, j, _ in self.differences:
             if not (0 <= i < obs_size and 0 <= j < obs_size):
                 raise ValueError(
