@@ -114,7 +114,8 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
         for agent in AGENTS:
             where = f"{task}/{agent}/seed0"
             assert f"| [metrics]({where}/metrics.csv) |" in report
-    assert "95 % Student-t interval" in report and "σ = 0.001" in report
+    prose = " ".join(report.split())  # the paragraphs are wrapped: a phrase may span two lines
+    assert "95 % Student-t interval" in prose and "the presets' σ = 0.001" in prose
     figures = ["evaluation", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
     figures += ["information_gain_first", "saturated_fraction", "value_spread", "model_error_horizon_m"]
     for name in (*figures, *(f"visits_{t}" for t in TASKS)):

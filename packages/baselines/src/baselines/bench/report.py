@@ -644,8 +644,9 @@ _READING = (
     "*Success, last 10 %* is a rate: pooled over the seeds' episodes, with Wilson's 95 % score interval in "
     "[brackets] (it stays within [0, 1]), then each seed's rate in (parentheses). "
     "Every run's TensorBoard logs are in its `tensorboard/` folder (`tensorboard --logdir` the bench folder). "
-    "*model_loss* in the metrics is of order 10^6-10^7 because the members' predictive std is fixed at "
-    "σ = 0.001 (normalized units): an error of 0.01 costs 50 nats per dimension."
+    "*model_loss* in the metrics is the members' Gaussian negative log-likelihood with their fixed std σ "
+    "(`model.fixed_std`, normalized units; *Settings*): with the presets' σ = 0.001 an error of 0.01 costs 50 "
+    "nats per dimension and the loss is of order 10^6-10^7, with σ = 0.03 the same error costs 0.06."
 )
 """How to read the tables: the paragraph under the report's header."""
 
