@@ -37,7 +37,7 @@ format: install
 	$(BIN)/ruff format .
 
 # The main job: the four agents on both tasks, resumable, report in runs/<bench-id>/report.md.
-# make bench PRESET=smoke|default|long|paper SEEDS=2 AGENTS=ai,sac TASKS=TiltedPushing-v0 BENCH_ID=mine ARGS="--set episodes=20"
+# make bench PRESET=smoke|default|long|long-nested-mc|paper SEEDS=2 AGENTS=ai,sac TASKS=TiltedPushing-v0 BENCH_ID=mine ARGS="--set episodes=20"
 # OUT=results/long keeps the run's state in the repository, so that a fresh clone resumes it (README).
 PRESET   ?= default
 BENCH_ID ?= $(PRESET)

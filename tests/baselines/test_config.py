@@ -59,7 +59,7 @@ def test_config_round_trips_through_a_dict() -> None:
 @pytest.mark.parametrize(
     ("preset", "overrides", "message"),
     [
-        ("fastest", [], "unknown preset 'fastest'; allowed: smoke, default, long, paper"),
+        ("fastest", [], "unknown preset 'fastest'; allowed: smoke, default, long, long-nested-mc, paper"),
         ("smoke", ["episode=3"], "unknown bench key 'episode'; did you mean 'episodes'? The keys: seeds, episodes"),
         ("smoke", ["sac.gama=0.9"], "did you mean 'sac.gamma'? The keys of sac: sac.{learning_rate, buffer_size"),
         ("smoke", ["episodes=three"], "episodes must be an integer, got 'three'"),
@@ -92,7 +92,7 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     [
         (["--tasks", "TiltedPushing-v9"], "unknown task 'TiltedPushing-v9'; allowed: TiltedPushing-v0, Tilted"),
         (["--agents", "ai,ppo"], "unknown agent 'ppo'; allowed: ai, non-intrinsic, sac, sac-her"),
-        (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, long, paper"),
+        (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, long, long-nested-mc, paper"),
         (["--set", "sac.gamma=high"], "sac.gamma must be a number, got 'high'"),
         (["--seeds", "0"], "seeds must be >= 1, got 0"),
         (["--workers", "0"], "--workers must be >= 1, got 0"),
@@ -155,6 +155,36 @@ def test_a_bench_recorded_before_a_new_section_resumes_and_records_it(tmp_path: 
     # Once recorded, the new section is compared like any other.
     with pytest.raises(ValueError, match=r"\(sac_her\.gamma: 0\.95 there, 0\.99 now\)"):
         prepare_out(tmp_path, make_bench_config("long", ["sac_her.gamma=0.99"]))
+
+
+def test_agent_overrides_compare_as_the_settings_they_make(tmp_path: Path) -> None:
+    from baselines.bench import prepare_out
+
+    # results/long-v1 was started as the first long preset plus four agent settings; the long preset now
+    # states those settings itself, and the two must be the same bench.
+    confirmed = ["model.fixed_std=0.03", "objective.reward_weight=50000"]
+    confirmed += ["objective.estimator=pairwise_kl", "objective.propagation=sample"]
+    prepare_out(tmp_path, make_bench_config("long-nested-mc", [f"agent.{s}" for s in confirmed]))
+    prepare_out(tmp_path, make_bench_config("long"))
+    prepare_out(tmp_path, make_bench_config("long", ["agent.model.fixed_std = 0.03"]))  # stated again
+    with pytest.raises(ValueError, match=r"agent\.model\.fixed_std: '0\.03' there, '0\.01' now"):
+        prepare_out(tmp_path, make_bench_config("long", ["agent.model.fixed_std=0.01"]))
+    with pytest.raises(ValueError, match=r"agent\.objective\.estimator: 'pairwise_kl' there, 'mutual_information' now"):
+        prepare_out(tmp_path, make_bench_config("long-nested-mc"))
+
+
+def test_the_long_preset_runs_the_v1_tasks_and_the_first_long_runs_stay_reproducible() -> None:
+    from baselines.config import V1_TASKS
+
+    long, first = make_bench_config("long"), make_bench_config("long-nested-mc")
+    assert long.tasks == V1_TASKS and first.tasks == ("TiltedPushing-v0", "TiltedPushingMaze-v0")
+    ai_long, ai_first = agent_config(long, "ai", 0), agent_config(first, "ai", 0)
+    assert (ai_long.model.fixed_std, ai_long.objective.estimator) == (0.03, "pairwise_kl")
+    assert (ai_first.model.fixed_std, ai_first.objective.estimator) == (0.001, "mutual_information")
+    # The twins differ only in the information term, in both presets.
+    twin = agent_config(long, "non-intrinsic", 0)
+    assert (twin.model, twin.objective.reward_weight) == (ai_long.model, ai_long.objective.reward_weight)
+    assert (long.episodes, long.maze_episodes, long.seeds) == (first.episodes, first.maze_episodes, first.seeds)
 
 
 def test_a_bench_recorded_with_single_episode_evaluations_resumes_only_with_them(tmp_path: Path) -> None:

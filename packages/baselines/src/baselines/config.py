@@ -1,7 +1,8 @@
 """What a bench runs: tasks, agents, seeds, budgets and each agent's hyperparameters, as typed presets.
 
 ``smoke`` proves the whole pipeline in about a minute, ``default`` is sized for one hour on a 2-core laptop,
-``long`` runs for days on one (resumable: stop and restart it at will), ``paper`` has the paper's budgets
+``long`` runs for days on one (resumable: stop and restart it at will; ``long-nested-mc`` is the first long
+runs' agent), ``paper`` has the paper's budgets
 (10,000 episodes on TiltedPushing, 30,000 on the Maze) and is meant for a cluster (``--ray``).
 ``--set key=value`` changes any field, ``--set agent.planner.iterations=5`` any field of the MPC agents'
 :class:`ai_agent.AgentConfig`.
@@ -23,6 +24,7 @@ __all__ = [
     "KNOWN_TASKS",
     "PRESETS",
     "TASKS",
+    "V1_TASKS",
     "BenchConfig",
     "HERConfig",
     "SACConfig",
@@ -41,6 +43,8 @@ KNOWN_TASKS = tuple(EPISODE_BUDGETS)
 """Every task a bench can run (``--tasks``): both tasks in both versions (tilted_envs' registration)."""
 TASKS = ("TiltedPushing-v0", "TiltedPushingMaze-v0")
 """The tasks a bench runs by default."""
+V1_TASKS = ("TiltedPushing-v1", "TiltedPushingMaze-v1")
+"""The tasks of the ``long`` preset: both tasks with the finger that holds against the ball."""
 AGENTS = ("ai", "non-intrinsic", "sac", "sac-her")
 """``ai``: expected free energy with the information gain; ``non-intrinsic``: the same agent with the
 information term off; ``sac``: stable-baselines3's Soft Actor-Critic; ``sac-her``: SAC with Hindsight
@@ -226,8 +230,33 @@ def _paper() -> BenchConfig:
 
 
 def _long() -> BenchConfig:
-    """Long enough to see the paper's picture form on a laptop: 1,000 episodes on TiltedPushing and 3,000 on
-    the Maze, 3 seeds; SAC trains 3x the MPC agents' episodes (at least equal interaction; more is cheap)."""
+    """Long enough to see the paper's picture form on a laptop: 1,000 episodes on TiltedPushing-v1 and 3,000 on
+    the Maze (v1: the finger that holds against the ball), 3 seeds; SAC trains 3x the MPC agents' episodes.
+
+    The MPC agents' information term is the one results/long-v1 confirmed (docs/agent.md, "Where the agent
+    expects information"): the members' fixed std σ = 0.03, at which their disagreement is not cut off by
+    the log-likelihood clamp, the reward's weight scaled with it, and the information gain in closed form
+    (the pairwise KL bound along one sampled imagined trajectory). ``long-nested-mc`` keeps the settings of
+    the first long runs (σ = 0.001 and the paper's nested Monte Carlo estimator, on the v0 tasks).
+    """
+    return dataclasses.replace(
+        _long_nested_mc(),
+        tasks=V1_TASKS,
+        # Every setting that differs from the fast preset is stated, so that the settings recorded with a
+        # long bench pin them: a change of the fast preset's defaults cannot slip into a run that resumes.
+        agent=[
+            "planner.cache_dtype=uint8",
+            "model.fixed_std=0.03",
+            "objective.reward_weight=50000",
+            "objective.estimator=pairwise_kl",
+            "objective.propagation=sample",
+        ],
+    )
+
+
+def _long_nested_mc() -> BenchConfig:
+    """The first long runs' settings (results/long): the ``long`` budgets on the v0 tasks, with the fast
+    preset's σ = 0.001 and the paper's nested Monte Carlo estimator."""
     return BenchConfig(
         seeds=3,
         episodes=1_000,
@@ -246,7 +275,13 @@ def _long() -> BenchConfig:
     )
 
 
-PRESETS = {"smoke": _smoke, "default": _default, "long": _long, "paper": _paper}
+PRESETS = {
+    "smoke": _smoke,
+    "default": _default,
+    "long": _long,
+    "long-nested-mc": _long_nested_mc,
+    "paper": _paper,
+}
 
 
 def make_bench_config(preset: str = "default", overrides: list[str] | None = None) -> BenchConfig:

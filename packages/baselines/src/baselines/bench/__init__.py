@@ -96,7 +96,9 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
         atomic_write_text(recorded, json.dumps(mine, indent=2, sort_keys=True))
         return
     record = json.loads(recorded.read_text())
-    differ = changed_settings(record, mine, _ADDED_LATER, ignored=_SELECTION + _OUTPUTS)
+    differ = changed_settings(
+        _agent_as_settings(record), _agent_as_settings(mine), _ADDED_LATER, ignored=_SELECTION + _OUTPUTS
+    )
     budgets = [(k, old, new) for k, old, new in differ if k in _BUDGETS and isinstance(old, int)]
     shorter = [(k, old, new) for k, old, new in budgets if isinstance(new, int) and new < old]
     if shorter:
@@ -115,6 +117,20 @@ def prepare_out(out: Path, config: BenchConfig) -> None:
     added = {k: v for k, v in mine.items() if k not in record}
     if added or raised:
         atomic_write_text(recorded, json.dumps({**record, **added, **raised}, indent=2, sort_keys=True))
+
+
+def _agent_as_settings(bench: dict[str, Any]) -> dict[str, Any]:
+    """``bench`` with its ``agent`` overrides as the settings they make, the last of each key winning (as
+    applying them in order does): a preset that states a setting and a command that adds the same one again
+    are the same bench, and a difference names the key (``agent.model.fixed_std``), not a list position."""
+    overrides = bench.get("agent")
+    if not isinstance(overrides, list):
+        return bench
+    settings: dict[str, str | None] = {}
+    for entry in map(str, overrides):
+        key, sep, value = entry.partition("=")
+        settings[key.strip()] = value.strip() if sep else None
+    return {**bench, "agent": settings}
 
 
 def make_jobs(

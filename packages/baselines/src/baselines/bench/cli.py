@@ -12,7 +12,7 @@ from ai_agent.config import describe_keys
 from ai_agent.files import FolderInUseError, hold_folder
 from baselines.bench import available_cores, create_out, prepare_out, run_bench
 from baselines.bench.publish import relative_command
-from baselines.config import AGENTS, KNOWN_TASKS, PRESETS, TASKS, make_bench_config
+from baselines.config import AGENTS, KNOWN_TASKS, PRESETS, TASKS, V1_TASKS, make_bench_config
 from baselines.runner import DEVICES
 
 
@@ -35,7 +35,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", help=f"one of {', '.join(PRESETS)} (default: default)")
     p.add_argument("--out", type=Path, help="the bench folder (default: runs/<preset>); re-use it to resume")
     p.add_argument(
-        "--tasks", type=_list, help=f"comma-separated, of {', '.join(KNOWN_TASKS)} (default: {','.join(TASKS)})"
+        "--tasks",
+        type=_list,
+        help=f"comma-separated, of {', '.join(KNOWN_TASKS)} (default: the preset's, {','.join(TASKS)}; "
+        f"long's {','.join(V1_TASKS)})",
     )
     p.add_argument("--agents", type=_list, help=f"comma-separated subset of {', '.join(AGENTS)}")
     p.add_argument("--seeds", type=int, help="number of seeds per (task, agent) (seeds 0 .. N-1)")
