@@ -95,4 +95,12 @@ def test_the_per_seed_table_says_how_often_and_when_the_ball_fell_into_a_hole() 
     assert "fell into a hole (episodes, median step)" in table.splitlines()[0]
     assert "| 3 of 4, step 7 |" in table  # episode 0 predates the columns
     plain = RunSummary("TiltedPushing-v0", "ai", 0, Path("run"), rows, True)
+    assert "| evaluations with a success |" in table.splitlines()[0]
+    assert "| 0 of 0 | 0 |" in table  # no evaluation was made, and no success
+    evaluated = [{**r, "eval_success": e} for r, e in zip(rows, [nan, 0.0, 0.4, nan, 1.0], strict=True)]
+    counted = seed_table(
+        "TiltedPushing-v0",
+        {("TiltedPushing-v0", "ai"): [RunSummary("TiltedPushing-v0", "ai", 0, Path("run"), evaluated, True)]},
+    )
+    assert "| 2 of 3 | 0 |" in counted
     assert "fell into" not in seed_table("TiltedPushing-v0", {("TiltedPushing-v0", "ai"): [plain]})

@@ -367,15 +367,16 @@ def _evaluation_figure(runs: Runs, path: Path) -> bool:
 
 
 def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: Path | None = None) -> str:
-    """Per seed: the first successful episode, and coverage and highest ball at fixed episode counts."""
+    """Per seed: the first successful episode, how many evaluations had a success, and coverage and highest
+    ball at fixed episode counts."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
     marks = [m for m in (40, 100, 200, 300, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
     holes = bool(_hole_rows(task))
     header = (
-        "| agent | seed | episodes | first success | first eval success | successes | "
+        "| agent | seed | episodes | first success | first eval success | evaluations with a success | successes | "
         + " | ".join(f"coverage / highest at {m} (% / m)" for m in marks)
         + (" | fell into a hole (episodes, median step)" if holes else "")
-        + " | files |\n|---|---|---|---|---|---|"
+        + " | files |\n|---|---|---|---|---|---|---|"
         + "---|" * (len(marks) + 1 + holes)
         + "\n"
     )
@@ -390,6 +391,8 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
                 for m in marks
             ]
             successes = int(sum(r["success"] > 0 for r in run.rows))
+            evaluated = [r["eval_success"] for r in run.rows if not math.isnan(r["eval_success"])]
+            evaluations = f"{sum(e > 0 for e in evaluated)} of {len(evaluated)}"
             where = run.folder.relative_to(bench) if bench is not None else run.folder
             files = f"[metrics]({where}/metrics.csv)"  # TensorBoard's logs are beside it, not kept in git
             if holes:
@@ -399,7 +402,7 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
                 + ("never" if math.isnan(first) else f"{first:.0f}")
                 + " | "
                 + ("never" if math.isnan(first_eval) else f"after {first_eval:.0f}")
-                + f" | {successes} | "
+                + f" | {evaluations} | {successes} | "
                 + " | ".join(cells)
                 + f" | {files} |"
             )
