@@ -126,11 +126,8 @@ def _agent_as_settings(bench: dict[str, Any]) -> dict[str, Any]:
     overrides = bench.get("agent")
     if not isinstance(overrides, list):
         return bench
-    settings: dict[str, str | None] = {}
-    for entry in map(str, overrides):
-        key, sep, value = entry.partition("=")
-        settings[key.strip()] = value.strip() if sep else None
-    return {**bench, "agent": settings}
+    pairs = (str(entry).partition("=") for entry in overrides)  # validated as key=value when recorded
+    return {**bench, "agent": {key.strip(): value.strip() for key, _, value in pairs}}
 
 
 def make_jobs(

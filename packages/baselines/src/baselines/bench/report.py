@@ -649,8 +649,8 @@ _READING = (
     "Every run's TensorBoard logs are in its `tensorboard/` folder (`tensorboard --logdir` the bench folder). "
     "*model_loss* in the metrics is the members' Gaussian negative log-likelihood with their fixed std σ "
     "(`model.fixed_std`, normalized units; *Settings*): with the presets' σ = 0.001 an error of 0.01 costs 50 "
-    "nats per dimension and the loss is of order 10^6-10^7; it scales as 1 / σ², so with σ = 0.03 it is of "
-    "order 10^3-10^4."
+    "nats per dimension and the loss is of order 10^6-10^7; it scales as 1 / σ², so with the `long` bench's "
+    "σ = 0.03 it is of order 10^3-10^4."
 )
 """How to read the tables: the paragraph under the report's header."""
 
