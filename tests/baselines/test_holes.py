@@ -104,3 +104,44 @@ def test_the_per_seed_table_says_how_often_and_when_the_ball_fell_into_a_hole() 
     )
     assert "| 2 of 3 | 0 |" in counted
     assert "fell into" not in seed_table("TiltedPushing-v0", {("TiltedPushing-v0", "ai"): [plain]})
+
+
+def test_the_progress_table_compares_the_agents_after_the_same_share_of_their_budgets() -> None:
+    from pathlib import Path
+
+    from baselines.bench.report import RunSummary, progress_table
+
+    nan = math.nan
+
+    def run(agent: str, seed: int, passed: list[float], covered: float, success_at: int = -1) -> RunSummary:
+        rows = [
+            {
+                "episode": float(i),
+                "success": float(i == success_at),
+                "coverage": covered * (i + 1) / len(passed),
+                "hole_rows_passed": p,
+                "trapped_step": 4.0 if p == 0 else nan,
+            }
+            for i, p in enumerate(passed)
+        ]
+        return RunSummary("TiltedPushingMaze-v0", agent, seed, Path("."), rows, True)
+
+    # 100 MPC episodes; SAC trains 3x as many, so its row "after 100" counts its first 300 episodes.
+    ai = [run("ai", 0, [2.0] * 60 + [0.0] * 40, 0.4, success_at=70), run("ai", 1, [1.0] * 100, 0.2)]
+    sac = [run("sac", 0, [2.0] * 10 + [0.0] * 290, 0.15), run("sac", 1, [0.0] * 150, 0.1)]  # seed 1 not there yet
+    table = progress_table(
+        "TiltedPushingMaze-v0", {("TiltedPushingMaze-v0", "ai"): ai, ("TiltedPushingMaze-v0", "sac"): sac}, 3
+    )
+    lines = table.splitlines()
+    assert "above y = +0.000 m (episodes, fraction)" in lines[0] and "above y = +0.133 m" in lines[0]
+    # 200 ai episodes: 160 above the lower row, 60 above the upper one, 40 fell in; one seed succeeded once.
+    assert lines[2] == (
+        "| 100 | active inference | 100 | 2 of 2 | 1 | 1 | 30.0 (40.0 / 20.0) | — "
+        "| 160 (0.800) | 60 (0.300) | 40 (0.200) | — |"
+    )
+    # SAC: only seed 0 has 300 episodes; coverage 30 / 15 = 2.0x, upper row 60 / 10 = 6.0x.
+    assert (
+        lines[3] == "| 100 | SAC | 300 | 1 of 2 | 0 | 0 | 15.0 | 2.0× | 10 (0.033) | 10 (0.033) | 290 (0.967) | 6.0× |"
+    )
+    plain = progress_table("TiltedPushing-v0", {("TiltedPushing-v0", "ai"): ai}, 3)
+    assert "above y" not in plain and plain.splitlines()[2].startswith("| 100 | active inference | 100 | 2 of 2 |")

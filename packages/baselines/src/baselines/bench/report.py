@@ -23,7 +23,7 @@ from ai_agent.files import atomic_write_text, load_checkpoint
 from ai_agent.loop import RUN_STATE, find_checkpoint, read_final_evaluation
 from baselines.bench.executor import available_cores
 from baselines.bench.publish import relative_command
-from baselines.config import AGENTS, KNOWN_TASKS
+from baselines.config import AGENTS, KNOWN_TASKS, SAC_AGENTS
 from baselines.runner import TIMING_FIELDS, code_commit, read_metrics, read_segments
 
 __all__ = ["RunSummary", "collect", "write_report"]
@@ -409,6 +409,81 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
     return header + "\n".join(lines) + "\n"
 
 
+PROGRESS_POINTS = (100, 500, 1000, 2000, 3000, 5000, 10000)
+"""The MPC agents' episode counts at which :func:`progress_table` compares the agents."""
+
+
+def progress_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], sac_factor: int = 1) -> str:
+    """Every agent at the same training progress: after N episodes of the MPC agents and N x ``sac_factor``
+    of SAC's and SAC + HER's (the bench's ``sac_episode_factor``), for each N of ``PROGRESS_POINTS`` that
+    some run has reached. Per agent, over its seeds that reached the point: the seeds with a training
+    success, the successes, the coverage, and on a task with holes the training episodes in which the ball
+    got above each row of holes and in which it fell into one; with the ratio of active inference's coverage
+    and upper-row count to the agent's. Empty without runs."""
+    groups = {a: runs[(task, a)] for a in AGENTS if runs.get((task, a))}
+    if not groups:
+        return ""
+
+    def scale(agent: str) -> int:
+        return sac_factor if agent in SAC_AGENTS else 1
+
+    reached = max(len(r.rows) // scale(a) for a, g in groups.items() for r in g)
+    points = [n for n in PROGRESS_POINTS if n <= reached] or [reached]
+    rows = _hole_rows(task)
+    names = [f"above y = {y:+.3f} m" for y in rows] + (["fell into a hole"] if rows else [])
+    header = "| after N | agent | episodes | seeds there | seeds with a success | successes | coverage (%) | "
+    header += "active inference ÷ it |" + "".join(f" {n} (episodes, fraction) |" for n in names)
+    header += " active inference ÷ it (upper row) |" if rows else ""
+    lines = [header, "|" + "---|" * (header.count("|") - 1)]
+
+    def measured(group: list[RunSummary], episodes: int) -> dict[str, Any]:
+        there = [r for r in group if len(r.rows) >= episodes]
+        counts, recorded = [0] * len(names), 0
+        for run in there:
+            for r in run.rows[:episodes]:
+                passed = r.get("hole_rows_passed", math.nan)
+                if rows and not math.isnan(passed):
+                    recorded += 1
+                    for k in range(len(rows)):
+                        counts[k] += int(passed >= k + 1)
+                    counts[-1] += int(not math.isnan(r.get("trapped_step", math.nan)))
+        coverage = [100 * r.rows[episodes - 1]["coverage"] for r in there]
+        successes = [int(sum(x["success"] > 0 for x in r.rows[:episodes])) for r in there]
+        return {"there": there, "coverage": coverage, "successes": successes, "counts": counts, "recorded": recorded}
+
+    def ratio(mine: float, theirs: float) -> str:
+        if math.isnan(mine) or math.isnan(theirs):
+            return "—"
+        return f"{mine / theirs:.1f}×" if theirs > 0 else ("∞" if mine > 0 else "—")
+
+    for n in points:
+        found = {a: measured(g, n * scale(a)) for a, g in groups.items()}
+        ai = found.get("ai")
+        ai_coverage = float(np.mean(ai["coverage"])) if ai and ai["there"] else math.nan
+        ai_upper = float(ai["counts"][len(rows) - 1]) if ai and ai["recorded"] and rows else math.nan
+        for agent, m in found.items():
+            if not m["there"]:
+                continue
+            coverage = _per_seed(m["coverage"], ".1f")
+            cells = [
+                str(n),
+                LABELS[agent],
+                str(n * scale(agent)),
+                f"{len(m['there'])} of {len(groups[agent])}",
+                str(sum(s > 0 for s in m["successes"])),
+                str(sum(m["successes"])),
+                coverage,
+                "—" if agent == "ai" else ratio(ai_coverage, float(np.mean(m["coverage"]))),
+            ]
+            if rows:
+                total = m["recorded"]
+                cells += [f"{c} ({c / total:.3f})" if total else "—" for c in m["counts"]]
+                upper = float(m["counts"][len(rows) - 1]) if total else math.nan
+                cells.append("—" if agent == "ai" else ratio(ai_upper, upper))
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _hole_rows(task: str) -> tuple[float, ...]:
     from baselines.coverage import hole_rows
 
@@ -715,7 +790,27 @@ def _task_tables(bench: Path, runs: Runs) -> list[str]:
     for task in KNOWN_TASKS:
         if any(k[0] == task for k in runs):
             lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs, bench)]
+            factor = _sac_episode_factor(bench)
+            lines += [_PROGRESS.format(factor=factor), "", progress_table(task, runs, factor)]
     return lines
+
+
+_PROGRESS = (
+    "At the same training progress: after N episodes of the MPC agents and N × {factor} of SAC's and SAC + "
+    "HER's (the bench's `sac_episode_factor`), over the seeds that got there. Coverage: the mean over those "
+    "seeds, then each seed's in (parentheses). On a task with holes, the training episodes in which the ball "
+    "got above each row of holes (their top edges) and in which it fell into one, counted over those seeds' "
+    "first N episodes (SAC's: N × {factor}, so a count of theirs comes from {factor}x as many episodes); the "
+    "ratios divide active inference's mean coverage and its count above the upper row by the agent's."
+)
+
+
+def _sac_episode_factor(bench: Path) -> int:
+    """The bench's ``sac_episode_factor`` from its ``bench.json`` (1 where the folder records none)."""
+    recorded = bench / "bench.json"
+    if not recorded.exists():
+        return 1
+    return int(json.loads(recorded.read_text()).get("sac_episode_factor", 1))
 
 
 def _curve_section(runs: Runs, figures: Path) -> list[str]:
