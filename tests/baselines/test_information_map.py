@@ -152,3 +152,27 @@ def test_a_map_scores_a_fixed_std_model_with_another_std_and_puts_it_back() -> N
     with pytest.raises(ValueError, match="must be > 0"):
         information_map(agent, env, xs, ys, objective_overrides=["model.fixed_std=0"])
     assert agent.dynamics.config.fixed_std == 1e-3
+
+
+def test_on_the_maze_a_map_leaves_out_the_starts_on_a_hole_and_its_summary_ignores_them() -> None:
+    import gymnasium as gym
+
+    import tilted_envs  # noqa: F401
+    from ai_agent import Agent
+    from ai_agent.config import make_config
+    from baselines.information_map import information_map
+
+    env = gym.make("TiltedPushingMaze-v1")
+    small = ["planner.horizon=4", "planner.candidates=20", "planner.iterations=2", "planner.proposals=0"]
+    agent = Agent(env.observation_space, env.action_space, make_config("fast", small))
+    # (-0.1, 0) lies in the lower left hole, (0, 0) in the gap between the lower pair.
+    xs, ys = np.array([-0.1, 0.0]), np.array([-0.15, 0.0])
+    result = information_map(agent, env, xs, ys)
+    planned = np.isfinite(result["information_gain"])
+    np.testing.assert_array_equal(planned, [[True, True], [False, True]])
+    assert np.isnan(result["divergence"][1, 0]).all() and np.isfinite(result["divergence"][1, 1]).all()
+    summary = summarize(result, np.array([[5, 3], [0, 0]]))
+    assert summary["cells_on_holes"] == 1.0 and summary["never_visited_cells"] == 1.0
+    assert summary["information_gain_never_visited"] == pytest.approx(result["information_gain"][1, 1])
+    with pytest.raises(ValueError, match="every start of the grid lies on a hole"):
+        information_map(agent, env, np.array([-0.1]), np.array([0.0]))

@@ -10,7 +10,8 @@ the ball is placed at rest with the finger 3 cm below it, the agent plans one st
 term (the non-intrinsic twin's model is scored by the ``ai`` objective with the same settings), and the
 chosen plan's information gain, expected return and clamped fraction are recorded, with each observation
 dimension's share of the divergence between members and of the clamp. The ball's visits around each start
-come from the run's visitation grid at the same episode. The agent, its plan cache and its generators are
+come from the run's visitation grid at the same episode. On the Maze the starts that lie on a hole are left
+out (NaN in the maps and the CSV; the summary counts them as ``cells_on_holes``). The agent, its plan cache and its generators are
 left as they were (the map plans with its own generator and remembers nothing).
 
 Writes ``information_map.csv`` (one row per start), ``information_map.png`` (the maps beside the visits)
@@ -53,7 +54,7 @@ def information_map(
     objective_overrides: list[str] | None = None,
 ) -> dict[str, Any]:
     """Plan once from every ball start ``(x, y)`` of the grid ``xs x ys`` (table frame, m) with the information
-    term on, and record what the chosen plan is worth.
+    term on, and record what the chosen plan is worth. Starts on a hole are not planned from (NaN).
 
     ``agent`` is an :class:`ai_agent.Agent`, ``env`` a tilted task (a separate instance from the one it
     trains on: resets move its generator). ``objective_overrides`` (``objective.KEY=VALUE``) score the same
@@ -118,10 +119,20 @@ def _plan_over_grid(
         if not any(item.startswith("objective.reward_weight=") for item in objective_overrides or []):
             objective.reward_weight = agent.objective.reward_weight  # the adaptive weight the run had reached
     generator = torch.Generator(device=agent.device).manual_seed(seed)
+    layout = getattr(env.unwrapped, "layout", None)
     shape = (len(ys), len(xs))
     out: dict[str, Any] = {k: np.full(shape, np.nan) for k in ("information_gain", "extrinsic", "saturated_fraction")}
     previous = agent.planner._previous  # the planner's warm start: put back afterwards
-    cells = [(r, c) for r in range(len(ys)) for c in range(len(xs))]
+    # A start on a hole (the Maze) is a ball that falls in at once: nothing to explore from there. Its cell
+    # stays NaN and the summary leaves it out.
+    cells = [
+        (r, c)
+        for r in range(len(ys))
+        for c in range(len(xs))
+        if layout is None or layout.hole_index(float(xs[c]), float(ys[r])) < 0
+    ]
+    if not cells:
+        raise ValueError("every start of the grid lies on a hole: choose starts on the table's surface")
     for r, c in tqdm(cells, desc="information map", unit="start", disable=not progress, dynamic_ncols=True):
         x, y = float(xs[c]), float(ys[r])
         options = {"ball_position": (x, y), "finger_position": (x, y - FINGER_OFFSET)}
@@ -175,17 +186,20 @@ def visits_around(counts: np.ndarray, half_extents: tuple[float, float], xs: np.
 
 def summarize(result: dict[str, Any], visits: np.ndarray) -> dict[str, float]:
     """The start row's (the grid's lowest y) mean information gain, the never-visited cells', their ratio
-    and Spearman's rank correlation between visits and information gain over all cells."""
+    and Spearman's rank correlation between visits and information gain over all cells; cells that were not
+    planned from (NaN: starts on a hole) are left out, and ``cells_on_holes`` counts them."""
     info = result["information_gain"]
-    never = visits == 0
-    start = float(np.mean(info[0]))
+    planned = np.isfinite(info)
+    never = (visits == 0) & planned
+    start = float(np.mean(info[0][planned[0]])) if planned[0].any() else float("nan")
     unvisited = float(np.mean(info[never])) if never.any() else float("nan")
     return {
         "information_gain_start_row": start,
         "information_gain_never_visited": unvisited,
         "never_visited_cells": float(never.sum()),
         "ratio_never_to_start": unvisited / start if start else float("nan"),
-        "spearman_visits_information": _spearman(visits.ravel().astype(float), info.ravel()),
+        "spearman_visits_information": _spearman(visits[planned].astype(float), info[planned]),
+        "cells_on_holes": float((~planned).sum()),
     }
 
 
@@ -390,9 +404,10 @@ def _plot_dimensions(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    never = visits == 0
+    planned = np.isfinite(result["information_gain"])
+    never = (visits == 0) & planned
     groups = [("start row", np.zeros_like(never, dtype=bool))]
-    groups[0][1][0] = True
+    groups[0][1][0] = planned[0]
     if never.any():
         groups.append(("never-visited cells", never))
     fig, axes = plt.subplots(1, 2, figsize=(13, 4))

@@ -1008,7 +1008,7 @@ def _information_map_section(bench: Path, runs: Runs) -> list[str]:
         "chooses with the information term on (`python -m baselines.information_map`): its mean in the start "
         "row, in the cells the ball had never visited, their ratio, and Spearman's rank correlation between "
         "visits and information gain over the grid (below 0: more information expected where the ball has "
-        "been less)."
+        "been less). On the Maze the starts that lie on a hole are left out."
     )
     header = "| task | agent | seed | after episodes | start row (nats) | never visited (nats) | never-visited cells "
     header += "| ratio | rank correlation |"
