@@ -11,8 +11,8 @@ term (the non-intrinsic twin's model is scored by the ``ai`` objective with the 
 chosen plan's information gain, expected return and clamped fraction are recorded, with each observation
 dimension's share of the divergence between members and of the clamp. The ball's visits around each start
 come from the run's visitation grid at the same episode. On the Maze the starts that lie on a hole are left
-out (NaN in the maps and the CSV; the summary counts them as ``cells_on_holes``). The agent, its plan cache and its generators are
-left as they were (the map plans with its own generator and remembers nothing).
+out (NaN in the maps and the CSV; the summary counts them as ``cells_on_holes``). The agent, its plan cache
+and its generators are left as they were (the map plans with its own generator and remembers nothing).
 
 Writes ``information_map.csv`` (one row per start), ``information_map.png`` (the maps beside the visits)
 and ``information_dimensions.png`` (the per-dimension shares, in the start row against the cells the ball
