@@ -154,7 +154,7 @@ def test_a_map_scores_a_fixed_std_model_with_another_std_and_puts_it_back() -> N
     assert agent.dynamics.config.fixed_std == 1e-3
 
 
-def test_on_the_maze_a_map_leaves_out_the_starts_on_a_hole_and_its_summary_ignores_them() -> None:
+def test_on_the_maze_a_map_leaves_out_the_starts_on_a_hole_and_its_summary_ignores_them(tmp_path: Path) -> None:
     import gymnasium as gym
 
     import tilted_envs  # noqa: F401
@@ -174,5 +174,12 @@ def test_on_the_maze_a_map_leaves_out_the_starts_on_a_hole_and_its_summary_ignor
     summary = summarize(result, np.array([[5, 3], [0, 0]]))
     assert summary["cells_on_holes"] == 1.0 and summary["never_visited_cells"] == 1.0
     assert summary["information_gain_never_visited"] == pytest.approx(result["information_gain"][1, 1])
+    from baselines.information_map import write_map
+
+    counts = np.zeros((50, 50))
+    written = write_map(tmp_path, result, counts, np.array([[5, 3], [0, 0]]), env.unwrapped, xs, ys, "maze", 1, 1)
+    assert written["cells_on_holes"] == 1.0 and (tmp_path / "information_map.png").exists()
+    assert (tmp_path / "information_dimensions.png").exists()
+    assert "nan" in (tmp_path / "information_map.csv").read_text().splitlines()[3]  # (-0.1, 0): on the hole
     with pytest.raises(ValueError, match="every start of the grid lies on a hole"):
         information_map(agent, env, np.array([-0.1]), np.array([0.0]))
