@@ -905,14 +905,14 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
 
     lines: list[str] = []
     for task in KNOWN_TASKS:
-        rows = _hole_rows(task)
         groups = {a: runs.get((task, a), []) for a in AGENTS}
         groups = {
             a: g
             for a, g in groups.items()
             if g and any(not math.isnan(r.get("hole_rows_passed", math.nan)) for run in g for r in run.rows)
         }
-        if not rows or not groups:
+        rows = _hole_rows(task) if groups else ()  # (making a task's env only where it has runs)
+        if not rows:
             continue
         panels = [f"above the row at y = {y:+.3f} m" for y in rows] + ["fell into a hole"]
         fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.8), squeeze=False)
