@@ -145,3 +145,28 @@ def test_the_progress_table_compares_the_agents_after_the_same_share_of_their_bu
     )
     plain = progress_table("TiltedPushing-v0", {("TiltedPushing-v0", "ai"): ai}, 3)
     assert "above y" not in plain and plain.splitlines()[2].startswith("| 100 | active inference | 100 | 2 of 2 |")
+
+
+def test_the_per_seed_table_reads_each_seed_at_fixed_counts_and_at_the_longest_runs_end() -> None:
+    from pathlib import Path
+
+    from baselines.bench.report import RunSummary, seed_table
+    from baselines.runner import METRIC_FIELDS
+
+    nan = math.nan
+
+    def run(agent: str, episodes: int) -> RunSummary:
+        base = {**dict.fromkeys(METRIC_FIELDS, nan), "success": 0.0, "max_height": 0.0}
+        rows = [{**base, "episode": float(i), "coverage": (i + 1) / 1000} for i in range(episodes)]
+        return RunSummary("TiltedPushing-v0", agent, 0, Path("run"), rows, True)
+
+    table = seed_table(
+        "TiltedPushing-v0",
+        {("TiltedPushing-v0", "ai"): [run("ai", 60)], ("TiltedPushing-v0", "sac"): [run("sac", 180)]},
+    )
+    header = table.splitlines()[0]
+    assert "at 40 (% / m)" in header and "at 100 (% / m)" in header and "at 180 (% / m)" in header
+    assert "at 200" not in header
+    ai, sac = (line for line in table.splitlines() if line.startswith(("| active", "| SAC")))
+    assert ai.endswith("| 4.0 / +0.000 | — | — | [metrics](run/metrics.csv) |")  # 40 of its 60 episodes
+    assert sac.endswith("| 4.0 / +0.000 | 10.0 / +0.000 | 18.0 / +0.000 | [metrics](run/metrics.csv) |")

@@ -368,9 +368,9 @@ def _evaluation_figure(runs: Runs, path: Path) -> bool:
 
 def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: Path | None = None) -> str:
     """Per seed: the first successful episode, how many evaluations had a success, and coverage and highest
-    ball at fixed episode counts."""
+    ball at fixed episode counts and at the longest run's last episode."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
-    marks = [m for m in (40, 100, 200, 300, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
+    marks = [m for m in (40, 100, 200, 300, 500, 1000, 2000, 3000, 5000, 10000) if m < longest] + [longest]
     holes = bool(_hole_rows(task))
     header = (
         "| agent | seed | episodes | first success | first eval success | evaluations with a success | successes | "
