@@ -118,7 +118,7 @@ def test_smoke_preset_writes_the_whole_report(smoke: tuple[Path, subprocess.Comp
     assert "95 % Student-t interval" in prose and "the presets' σ = 0.001" in prose
     figures = ["evaluation", "coverage", "coverage_steps", "max_height", "max_height_steps", "train_return"]
     figures += ["information_gain_first", "saturated_fraction", "value_spread", "model_error_horizon_m"]
-    for name in (*figures, *(f"visits_{t}" for t in TASKS)):
+    for name in (*figures, *(f"visits_{t}" for t in TASKS), *(f"visits_seeds_{t}" for t in TASKS)):
         _png_ok(out / "figures" / f"{name}.png")
         assert f"figures/{name}.png" in report
 

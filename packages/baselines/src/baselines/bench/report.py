@@ -525,18 +525,42 @@ def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[f
 
 def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path) -> bool:
     """Seed 0's cumulative visitation maps at its saved points, one row per agent; uphill at the top."""
+    rows = [
+        (LABELS[agent], [(f"episode {e}", counts) for e, counts in maps])
+        for agent in AGENTS
+        if (maps := _visit_maps(runs.get((task, agent), [])))
+    ]
+    return _draw_visits(task, rows, f"{task}: cumulative ball visitation, seed 0", path)
+
+
+def _visits_by_seed(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path) -> bool:
+    """Every seed's latest cumulative visitation map, one row per agent: whether seed 0 is typical."""
+    rows = []
+    for agent in AGENTS:
+        latest = [
+            (f"seed {run.seed}, episode {maps[-1][0]}", maps[-1][1])
+            for run in runs.get((task, agent), [])
+            if (maps := _visit_maps([run]))
+        ]
+        if latest:
+            rows.append((LABELS[agent], latest))
+    return _draw_visits(task, rows, f"{task}: cumulative ball visitation, every seed at its latest map", path)
+
+
+def _draw_visits(task: str, rows: list[tuple[str, list[tuple[str, np.ndarray]]]], title: str, path: Path) -> bool:
+    """A grid of visitation maps: one row per (label, [(panel title, counts)]), the task's holes and target
+    drawn; False (nothing drawn) without maps."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
 
-    rows = [(agent, maps) for agent in AGENTS if (maps := _visit_maps(runs.get((task, agent), [])))]
     if not rows:
         return False
     cols = max(len(maps) for _, maps in rows)
     cells = rows[0][1][0][1].shape[0]
     rects, cell = _outlines(task, cells)
     fig, axes = plt.subplots(len(rows), cols, figsize=(max(2.2 * cols, 5.0), 2.6 * len(rows)), squeeze=False)
-    for r, (agent, maps) in enumerate(rows):
+    for r, (label, maps) in enumerate(rows):
         for c in range(cols):
             ax = axes[r][c]
             ax.set_xticks([])
@@ -544,7 +568,7 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
             if c >= len(maps):
                 ax.axis("off")
                 continue
-            episode, counts = maps[c]
+            name, counts = maps[c]
             # Row 0 of the grid is the bottom of the table: origin="lower" puts uphill at the top.
             image = ax.imshow(
                 np.where(counts > 0, counts, np.nan),
@@ -557,15 +581,12 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
             for rect, color in rects:
                 (x0, y0), (x1, y1) = cell(rect.x0, rect.y0), cell(rect.x1, rect.y1)
                 ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor=color, lw=0.8))
-            ax.set_title(f"episode {episode}", fontsize=8)
+            ax.set_title(name, fontsize=8)
             bar = fig.colorbar(image, ax=ax, fraction=0.046, pad=0.02)
             bar.ax.tick_params(labelsize=6)
             if c == 0:
-                ax.set_ylabel(LABELS[agent], fontsize=9)
-    fig.suptitle(
-        f"{task}: cumulative ball visitation, seed 0\n(log counts; uphill at the top; target red, holes white)",
-        fontsize=9,
-    )
+                ax.set_ylabel(label, fontsize=9)
+    fig.suptitle(f"{title}\n(log counts; uphill at the top; target red, holes white)", fontsize=9)
     _save(fig, path)
     return True
 
@@ -894,6 +915,8 @@ def _visits_section(runs: Runs, figures: Path) -> list[str]:
     for task in KNOWN_TASKS:
         if _visits(task, runs, figures / f"visits_{task}.png"):
             lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
+        if _visits_by_seed(task, runs, figures / f"visits_seeds_{task}.png"):
+            lines += [f"![{task} visitation, every seed](figures/visits_seeds_{task}.png)", ""]
     return lines
 
 
