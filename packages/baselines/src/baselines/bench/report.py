@@ -23,7 +23,7 @@ from ai_agent.files import atomic_write_text, load_checkpoint
 from ai_agent.loop import RUN_STATE, find_checkpoint, read_final_evaluation
 from baselines.bench.executor import available_cores
 from baselines.bench.publish import relative_command
-from baselines.config import AGENTS, KNOWN_TASKS
+from baselines.config import AGENTS, KNOWN_TASKS, SAC_AGENTS
 from baselines.runner import TIMING_FIELDS, code_commit, read_metrics, read_segments
 
 __all__ = ["RunSummary", "collect", "write_report"]
@@ -368,9 +368,9 @@ def _evaluation_figure(runs: Runs, path: Path) -> bool:
 
 def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: Path | None = None) -> str:
     """Per seed: the first successful episode, how many evaluations had a success, and coverage and highest
-    ball at fixed episode counts."""
+    ball at fixed episode counts and at the longest run's last episode."""
     longest = max(len(r.rows) for (t, _), group in runs.items() if t == task for r in group)
-    marks = [m for m in (40, 100, 200, 300, 500, 1000, 2000, 3000, 5000, 10000) if m <= longest] or [longest]
+    marks = [m for m in (40, 100, 200, 300, 500, 1000, 2000, 3000, 5000, 10000) if m < longest] + [longest]
     holes = bool(_hole_rows(task))
     header = (
         "| agent | seed | episodes | first success | first eval success | evaluations with a success | successes | "
@@ -407,6 +407,81 @@ def seed_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], bench: 
                 + f" | {files} |"
             )
     return header + "\n".join(lines) + "\n"
+
+
+PROGRESS_POINTS = (100, 500, 1000, 2000, 3000, 5000, 10000)
+"""The MPC agents' episode counts at which :func:`progress_table` compares the agents."""
+
+
+def progress_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], sac_factor: int = 1) -> str:
+    """Every agent at the same training progress: after N episodes of the MPC agents and N x ``sac_factor``
+    of SAC's and SAC + HER's (the bench's ``sac_episode_factor``), for each N of ``PROGRESS_POINTS`` that
+    some run has reached. Per agent, over its seeds that reached the point: the seeds with a training
+    success, the successes, the coverage, and on a task with holes the training episodes in which the ball
+    got above each row of holes and in which it fell into one; with the ratio of active inference's coverage
+    and upper-row count to the agent's. Empty without runs."""
+    groups = {a: runs[(task, a)] for a in AGENTS if runs.get((task, a))}
+    if not groups:
+        return ""
+
+    def scale(agent: str) -> int:
+        return sac_factor if agent in SAC_AGENTS else 1
+
+    reached = max(len(r.rows) // scale(a) for a, g in groups.items() for r in g)
+    points = [n for n in PROGRESS_POINTS if n <= reached] or [reached]
+    rows = _hole_rows(task)
+    names = [f"above y = {y:+.3f} m" for y in rows] + (["fell into a hole"] if rows else [])
+    header = "| after N | agent | episodes | seeds there | seeds with a success | successes | coverage (%) | "
+    header += "active inference ÷ it |" + "".join(f" {n} (episodes, fraction) |" for n in names)
+    header += " active inference ÷ it (upper row) |" if rows else ""
+    lines = [header, "|" + "---|" * (header.count("|") - 1)]
+
+    def measured(group: list[RunSummary], episodes: int) -> dict[str, Any]:
+        there = [r for r in group if len(r.rows) >= episodes]
+        counts, recorded = [0] * len(names), 0
+        for run in there:
+            for r in run.rows[:episodes]:
+                passed = r.get("hole_rows_passed", math.nan)
+                if rows and not math.isnan(passed):
+                    recorded += 1
+                    for k in range(len(rows)):
+                        counts[k] += int(passed >= k + 1)
+                    counts[-1] += int(not math.isnan(r.get("trapped_step", math.nan)))
+        coverage = [100 * r.rows[episodes - 1]["coverage"] for r in there]
+        successes = [int(sum(x["success"] > 0 for x in r.rows[:episodes])) for r in there]
+        return {"there": there, "coverage": coverage, "successes": successes, "counts": counts, "recorded": recorded}
+
+    def ratio(mine: float, theirs: float) -> str:
+        if math.isnan(mine) or math.isnan(theirs):
+            return "—"
+        return f"{mine / theirs:.1f}×" if theirs > 0 else ("∞" if mine > 0 else "—")
+
+    for n in points:
+        found = {a: measured(g, n * scale(a)) for a, g in groups.items()}
+        ai = found.get("ai")
+        ai_coverage = float(np.mean(ai["coverage"])) if ai and ai["there"] else math.nan
+        ai_upper = float(ai["counts"][len(rows) - 1]) if ai and ai["recorded"] and rows else math.nan
+        for agent, m in found.items():
+            if not m["there"]:
+                continue
+            coverage = _per_seed(m["coverage"], ".1f")
+            cells = [
+                str(n),
+                LABELS[agent],
+                str(n * scale(agent)),
+                f"{len(m['there'])} of {len(groups[agent])}",
+                str(sum(s > 0 for s in m["successes"])),
+                str(sum(m["successes"])),
+                coverage,
+                "—" if agent == "ai" else ratio(ai_coverage, float(np.mean(m["coverage"]))),
+            ]
+            if rows:
+                total = m["recorded"]
+                cells += [f"{c} ({c / total:.3f})" if total else "—" for c in m["counts"]]
+                upper = float(m["counts"][len(rows) - 1]) if total else math.nan
+                cells.append("—" if agent == "ai" else ratio(ai_upper, upper))
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _hole_rows(task: str) -> tuple[float, ...]:
@@ -450,18 +525,42 @@ def _outlines(task: str, cells: int) -> tuple[list[tuple[Any, str]], Callable[[f
 
 def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path) -> bool:
     """Seed 0's cumulative visitation maps at its saved points, one row per agent; uphill at the top."""
+    rows = [
+        (LABELS[agent], [(f"episode {e}", counts) for e, counts in maps])
+        for agent in AGENTS
+        if (maps := _visit_maps(runs.get((task, agent), [])))
+    ]
+    return _draw_visits(task, rows, f"{task}: cumulative ball visitation, seed 0", path)
+
+
+def _visits_by_seed(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path) -> bool:
+    """Every seed's latest cumulative visitation map, one row per agent: whether seed 0 is typical."""
+    rows = []
+    for agent in AGENTS:
+        latest = [
+            (f"seed {run.seed}, episode {maps[-1][0]}", maps[-1][1])
+            for run in runs.get((task, agent), [])
+            if (maps := _visit_maps([run]))
+        ]
+        if latest:
+            rows.append((LABELS[agent], latest))
+    return _draw_visits(task, rows, f"{task}: cumulative ball visitation, every seed at its latest map", path)
+
+
+def _draw_visits(task: str, rows: list[tuple[str, list[tuple[str, np.ndarray]]]], title: str, path: Path) -> bool:
+    """A grid of visitation maps: one row per (label, [(panel title, counts)]), the task's holes and target
+    drawn; False (nothing drawn) without maps."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
 
-    rows = [(agent, maps) for agent in AGENTS if (maps := _visit_maps(runs.get((task, agent), [])))]
     if not rows:
         return False
     cols = max(len(maps) for _, maps in rows)
     cells = rows[0][1][0][1].shape[0]
     rects, cell = _outlines(task, cells)
     fig, axes = plt.subplots(len(rows), cols, figsize=(max(2.2 * cols, 5.0), 2.6 * len(rows)), squeeze=False)
-    for r, (agent, maps) in enumerate(rows):
+    for r, (label, maps) in enumerate(rows):
         for c in range(cols):
             ax = axes[r][c]
             ax.set_xticks([])
@@ -469,7 +568,7 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
             if c >= len(maps):
                 ax.axis("off")
                 continue
-            episode, counts = maps[c]
+            name, counts = maps[c]
             # Row 0 of the grid is the bottom of the table: origin="lower" puts uphill at the top.
             image = ax.imshow(
                 np.where(counts > 0, counts, np.nan),
@@ -482,15 +581,12 @@ def _visits(task: str, runs: dict[tuple[str, str], list[RunSummary]], path: Path
             for rect, color in rects:
                 (x0, y0), (x1, y1) = cell(rect.x0, rect.y0), cell(rect.x1, rect.y1)
                 ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor=color, lw=0.8))
-            ax.set_title(f"episode {episode}", fontsize=8)
+            ax.set_title(name, fontsize=8)
             bar = fig.colorbar(image, ax=ax, fraction=0.046, pad=0.02)
             bar.ax.tick_params(labelsize=6)
             if c == 0:
-                ax.set_ylabel(LABELS[agent], fontsize=9)
-    fig.suptitle(
-        f"{task}: cumulative ball visitation, seed 0\n(log counts; uphill at the top; target red, holes white)",
-        fontsize=9,
-    )
+                ax.set_ylabel(label, fontsize=9)
+    fig.suptitle(f"{title}\n(log counts; uphill at the top; target red, holes white)", fontsize=9)
     _save(fig, path)
     return True
 
@@ -715,7 +811,27 @@ def _task_tables(bench: Path, runs: Runs) -> list[str]:
     for task in KNOWN_TASKS:
         if any(k[0] == task for k in runs):
             lines += [f"## {task}", "", table(task, runs), "", "Per seed:", "", seed_table(task, runs, bench)]
+            factor = _sac_episode_factor(bench)
+            lines += [_PROGRESS.format(factor=factor), "", progress_table(task, runs, factor)]
     return lines
+
+
+_PROGRESS = (
+    "At the same training progress: after N episodes of the MPC agents and N × {factor} of SAC's and SAC + "
+    "HER's (the bench's `sac_episode_factor`), over the seeds that got there. Coverage: the mean over those "
+    "seeds, then each seed's in (parentheses). On a task with holes, the training episodes in which the ball "
+    "got above each row of holes (their top edges) and in which it fell into one, counted over those seeds' "
+    "first N episodes (SAC's: N × {factor}, so a count of theirs comes from {factor}x as many episodes); the "
+    "ratios divide active inference's mean coverage and its count above the upper row by the agent's."
+)
+
+
+def _sac_episode_factor(bench: Path) -> int:
+    """The bench's ``sac_episode_factor`` from its ``bench.json`` (1 where the folder records none)."""
+    recorded = bench / "bench.json"
+    if not recorded.exists():
+        return 1
+    return int(json.loads(recorded.read_text()).get("sac_episode_factor", 1))
 
 
 def _curve_section(runs: Runs, figures: Path) -> list[str]:
@@ -799,6 +915,8 @@ def _visits_section(runs: Runs, figures: Path) -> list[str]:
     for task in KNOWN_TASKS:
         if _visits(task, runs, figures / f"visits_{task}.png"):
             lines += [f"![{task} visitation](figures/visits_{task}.png)", ""]
+        if _visits_by_seed(task, runs, figures / f"visits_seeds_{task}.png"):
+            lines += [f"![{task} visitation, every seed](figures/visits_seeds_{task}.png)", ""]
     return lines
 
 
@@ -810,14 +928,14 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
 
     lines: list[str] = []
     for task in KNOWN_TASKS:
-        rows = _hole_rows(task)
         groups = {a: runs.get((task, a), []) for a in AGENTS}
         groups = {
             a: g
             for a, g in groups.items()
             if g and any(not math.isnan(r.get("hole_rows_passed", math.nan)) for run in g for r in run.rows)
         }
-        if not rows or not groups:
+        rows = _hole_rows(task) if groups else ()  # (making a task's env only where it has runs)
+        if not rows:
             continue
         panels = [f"above the row at y = {y:+.3f} m" for y in rows] + ["fell into a hole"]
         fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.8), squeeze=False)
@@ -913,7 +1031,7 @@ def _information_map_section(bench: Path, runs: Runs) -> list[str]:
         "chooses with the information term on (`python -m baselines.information_map`): its mean in the start "
         "row, in the cells the ball had never visited, their ratio, and Spearman's rank correlation between "
         "visits and information gain over the grid (below 0: more information expected where the ball has "
-        "been less)."
+        "been less). On the Maze the starts that lie on a hole are left out."
     )
     header = "| task | agent | seed | after episodes | start row (nats) | never visited (nats) | never-visited cells "
     header += "| ratio | rank correlation |"
