@@ -95,8 +95,10 @@ def test_recorded_commands_are_relative_to_the_repository() -> None:
     assert relative_command(elsewhere, root) == elsewhere
 
 
-def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Path) -> None:
+def test_the_progress_bar_counts_only_the_work_of_this_bench(tmp_path: Path) -> None:
     import json
+    import os
+    import time
 
     from baselines.bench.executor import _Progress
 
@@ -107,23 +109,40 @@ def test_the_progress_bar_starts_from_what_a_resumed_bench_had_done(tmp_path: Pa
         ("sac", 8),  # the smoke preset's SAC factor 2
         ("sac-her", 8),
     }
-    ai, sac = (next(j for j in jobs if j.agent == a and j.task == "TiltedPushing-v0") for a in ("ai", "sac"))
-    Path(ai.folder).mkdir(parents=True)
-    Path(sac.folder).mkdir(parents=True)
-    (Path(ai.folder) / "progress.json").write_text(json.dumps({"status": "running", "episode": 2, "episodes": 10}))
-    (Path(sac.folder) / "progress.json").write_text(json.dumps({"status": "paused", "episode": 8, "episodes": 20}))
+    ai, twin, sac = (
+        next(j for j in jobs if j.agent == a and j.task == "TiltedPushing-v0") for a in ("ai", "non-intrinsic", "sac")
+    )
+
+    def progress(job: Job, age_s: float = 0.0, **record: object) -> None:
+        path = Path(job.folder) / "progress.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record))
+        if age_s:  # written by an earlier bench
+            os.utime(path, (time.time() - age_s, time.time() - age_s))
+
+    # An earlier bench on this machine left ai running at 2 episodes (from 0) and SAC paused.
+    progress(ai, 60, status="running", episode=2, episodes=10, from_episode=0)
+    progress(sac, 60, status="paused", episode=8, episodes=20, from_episode=0)
     bar = _Progress(jobs, enabled=True)
-    # Half of ai's way to its pause, and the paused SAC run (a run counts as done once its result is back).
-    assert bar.bar.initial == pytest.approx(0.5 * ai.cost + 0.99 * sac.cost)
-    # ai resumes from its checkpoint at 1 episode, before the 2 its progress said: the bar starts from there,
-    # so that the rate and the time left stay positive while the bench redoes that episode.
-    (Path(ai.folder) / "progress.json").write_text(json.dumps({"status": "running", "episode": 1, "episodes": 10}))
+    # Half of ai's way to its pause, and the paused SAC run (a run counts as done once its result is back):
+    # none of it this bench's work.
+    assert bar.bar.initial == pytest.approx(0.5 * ai.cost + 0.99 * sac.cost) == bar.bar.n
+    # ai resumes from its checkpoint at 1 episode, before the 2 its progress said: the bar starts from there.
+    progress(ai, status="running", episode=1, episodes=10, from_episode=1)
     bar.update()
     assert bar.bar.initial == pytest.approx(0.25 * ai.cost + 0.99 * sac.cost) == bar.bar.n
-    (Path(ai.folder) / "progress.json").write_text(json.dumps({"status": "running", "episode": 3, "episodes": 10}))
+    progress(ai, status="running", episode=3, episodes=10, from_episode=1)
+    # On a fresh machine no progress.json tells where a resumed run stands: the twin is first seen at 0,
+    # then at its checkpoint's 3 episodes, which it did not train in this bench.
+    progress(twin, status="running", episode=3, episodes=10, from_episode=3)
     bar.update()
+    assert bar.bar.n - bar.bar.initial == pytest.approx(0.5 * ai.cost)
     rate = bar.bar.format_dict["rate"] or (bar.bar.n - bar.bar.initial) / bar.bar.format_dict["elapsed"]
     assert rate > 0
+    # Paused at its --until, ai keeps the work it did here.
+    progress(ai, status="paused", episode=4, episodes=10, until=4, from_episode=1)
+    bar.finish(ai, {"status": "paused"})
+    assert bar.bar.n - bar.bar.initial == pytest.approx(0.75 * ai.cost)
     bar.close()
     quiet = _Progress(jobs, enabled=False)  # --no-progress: the same bookkeeping on a disabled bar
     quiet.update()

@@ -186,10 +186,17 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     start = _episodes_done(folder)
     if stop < episodes and start >= stop:  # paused here before: nothing to do until the bench goes further
         _write_json(
-            folder / "progress.json", {"status": "paused", "episode": start, "episodes": episodes, "until": stop}
+            folder / "progress.json",
+            {"status": "paused", "episode": start, "episodes": episodes, "until": stop, "from_episode": start},
         )
         return {"status": "paused", "episodes": start, "wall_s": 0.0}
     _add_segment(folder, start, job.command)
+    # Where this run starts, before the seconds it takes to build its learner: the bench's bar counts only
+    # the episodes after it as this bench's work (a fresh machine has no progress.json to say so).
+    _write_json(
+        folder / "progress.json",
+        {"status": "running", "episode": start, "episodes": episodes, "until": stop, "from_episode": start},
+    )
 
     own_config = _own_config(job, config)
     learner = make_learner(job.task, job.agent, own_config, job.seed, episodes, job.device)
@@ -209,7 +216,14 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         done = int(row["episode"]) + 1
         _write_json(
             folder / "progress.json",
-            {"status": "running", "episode": done, "episodes": episodes, "until": stop, "return": row["return"]},
+            {
+                "status": "running",
+                "episode": done,
+                "episodes": episodes,
+                "until": stop,
+                "from_episode": start,
+                "return": row["return"],
+            },
         )
 
     rows = run_loop(
@@ -228,7 +242,8 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     if stop < episodes:
         learner.close()
         _write_json(
-            folder / "progress.json", {"status": "paused", "episode": stop, "episodes": episodes, "until": stop}
+            folder / "progress.json",
+            {"status": "paused", "episode": stop, "episodes": episodes, "until": stop, "from_episode": start},
         )
         return {"status": "paused", "episodes": stop, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
@@ -240,7 +255,10 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     # The trained agent without what only training needs: what is published. The checkpoint beside it, with
     # everything, is what extending the run resumes from.
     _publish(job, folder)
-    _write_json(folder / "progress.json", {"status": "finished", "episode": episodes, "episodes": episodes})
+    _write_json(
+        folder / "progress.json",
+        {"status": "finished", "episode": episodes, "episodes": episodes, "from_episode": start},
+    )
     _write_json(folder / "done.json", summary)
     return {"status": "finished", **summary}
 

@@ -12,6 +12,7 @@ import json
 import multiprocessing
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -32,41 +33,49 @@ def available_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def _fraction(job: Job) -> tuple[float, str]:
-    """How far a job is (0..1) and a short status line, from its progress.json."""
+def _fraction(job: Job, since: float) -> tuple[float, float, str]:
+    """How far a job is (0..1), how far it was when this bench started it, and a short status line.
+
+    Both come from the job's progress.json. Its ``from_episode`` is where the run started (or resumed); a
+    file written before ``since`` (a time.time()) is a bench's before this one, none of whose work is ours.
+    """
     path = Path(job.folder) / "progress.json"
     try:
         data = json.loads(path.read_text())
+        fresh = path.stat().st_mtime >= since
     except (OSError, ValueError):
-        return 0.0, ""
+        return 0.0, 0.0, ""
     status = data.get("status")
-    if status == "finished":
-        return 1.0, ""
-    if status not in ("running", "paused"):
-        return 0.0, ""
+    if status not in ("running", "paused", "finished"):
+        return 0.0, 0.0, ""
     # A run is weighted up to where this bench takes it (Job.cost: its budget, or --until), so its
     # fraction is of that too.
-    episode, episodes = data.get("episode", 0), max(1, data.get("episodes", 1))
-    fraction = min(1.0, episode / max(1, job.stop or episodes))
-    line = f"{job.agent}@{job.task.split('-')[0]}#{job.seed} {episode}/{episodes}"
-    return fraction, line if status == "running" else ""
+    episodes = max(1, data.get("episodes", 1))
+    stop = max(1, job.stop or episodes)
+    fraction = 1.0 if status == "finished" else min(1.0, data.get("episode", 0) / stop)
+    started = min(1.0, data["from_episode"] / stop) if fresh and "from_episode" in data else fraction
+    line = f"{job.agent}@{job.task.split('-')[0]}#{job.seed} {data.get('episode', 0)}/{episodes}"
+    return fraction, started, line if status == "running" else ""
 
 
 class _Progress:
     """One bar over all runs, weighted by each run's expected cost so the ETA means something.
 
-    A run's weight is its ``Job.cost``; a running run contributes its share of episodes done. What a resumed
-    bench had done before it started is the bar's ``initial``, so that its rate and ETA count only the
-    work of this bench.
+    A run's weight is its ``Job.cost``; a running run contributes its share of episodes done. The bar's
+    ``initial`` is what the runs had done before this bench started them (where each resumed, from its
+    progress.json), so that the rate and the ETA count only the work of this bench: on a fresh machine
+    every resumed run is first seen at 0 and then at its checkpoint, a jump that is no work of ours.
     """
 
     def __init__(self, jobs: list[Job], enabled: bool) -> None:
         self.jobs, self.done = jobs, 0
         self.finished: set[str] = set()
         self.weight = {job.name: max(job.cost, 1e-9) for job in jobs}
+        self.since = time.time()
+        n, initial, _ = self._measure()
         self.bar = tqdm(
             total=sum(self.weight.values()),
-            initial=self._done(),
+            initial=initial,
             desc="bench",
             disable=not enabled,
             dynamic_ncols=True,
@@ -74,24 +83,26 @@ class _Progress:
             bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}] {postfix}",
             file=sys.stderr,
         )
+        self.bar.n = n
 
-    def _done(self) -> float:
-        return sum(min(_fraction(job)[0], 0.99) * self.weight[job.name] for job in self.jobs)
-
-    def update(self) -> None:
-        n, lines = 0.0, []
+    def _measure(self) -> tuple[float, float, list[str]]:
+        """The bar's position, its start (what this bench did not do) and the running runs' lines."""
+        n = initial = 0.0
+        lines = []
         for job in self.jobs:
-            if job.name in self.finished:
-                n += self.weight[job.name]
-                continue
-            fraction, line = _fraction(job)
-            n += min(fraction, 0.99) * self.weight[job.name]  # a run counts as done once its result is back
+            fraction, started, line = _fraction(job, self.since)
+            # A run counts as done once its result is back.
+            fraction = 1.0 if job.name in self.finished else min(fraction, 0.99)
+            n += fraction * self.weight[job.name]
+            initial += min(started, fraction) * self.weight[job.name]
             if line:
                 lines.append(line)
-        # A resumed run goes back to its last checkpoint, which can be before where its progress said it
-        # was: the work it redoes is this bench's, so the start is lowered to it (or the rate goes negative).
+        return n, initial, lines
+
+    def update(self) -> None:
+        n, initial, lines = self._measure()
         if not self.bar.disable:  # a disabled tqdm has no initial
-            self.bar.initial = min(self.bar.initial, n)
+            self.bar.initial = initial
         self.bar.n = n
         self.bar.set_postfix_str(f"runs done {self.done}/{len(self.jobs)} | " + " | ".join(lines), refresh=False)
         self.bar.refresh()
