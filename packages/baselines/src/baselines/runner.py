@@ -184,19 +184,18 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     (folder / "error.txt").unlink(missing_ok=True)
     (folder / FINISHED_IGNORE).unlink(missing_ok=True)  # not finished (any more): its checkpoints are kept again
     start = _episodes_done(folder)
+
+    def report(status: str, episode: int, **extra: Any) -> None:
+        # Every record says where this run started: the bench's bar counts only the episodes after it as its
+        # work (bench/executor.py).
+        record = {"status": status, "episode": episode, "episodes": episodes, "until": stop, "from_episode": start}
+        _write_json(folder / "progress.json", {**record, **extra})
+
     if stop < episodes and start >= stop:  # paused here before: nothing to do until the bench goes further
-        _write_json(
-            folder / "progress.json",
-            {"status": "paused", "episode": start, "episodes": episodes, "until": stop, "from_episode": start},
-        )
+        report("paused", start)
         return {"status": "paused", "episodes": start, "wall_s": 0.0}
     _add_segment(folder, start, job.command)
-    # Where this run starts, before the seconds it takes to build its learner: the bench's bar counts only
-    # the episodes after it as this bench's work (a fresh machine has no progress.json to say so).
-    _write_json(
-        folder / "progress.json",
-        {"status": "running", "episode": start, "episodes": episodes, "until": stop, "from_episode": start},
-    )
+    report("running", start)  # before the seconds the learner takes: a fresh machine has no progress.json
 
     own_config = _own_config(job, config)
     learner = make_learner(job.task, job.agent, own_config, job.seed, episodes, job.device)
@@ -213,18 +212,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
         recorders.append(InformationMapRecorder(learner, grid, folder / "maps", config.information_maps))
 
     def progress(row: dict[str, Any]) -> None:
-        done = int(row["episode"]) + 1
-        _write_json(
-            folder / "progress.json",
-            {
-                "status": "running",
-                "episode": done,
-                "episodes": episodes,
-                "until": stop,
-                "from_episode": start,
-                "return": row["return"],
-            },
-        )
+        report("running", int(row["episode"]) + 1, **{"return": row["return"]})
 
     rows = run_loop(
         learner,
@@ -241,10 +229,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     )
     if stop < episodes:
         learner.close()
-        _write_json(
-            folder / "progress.json",
-            {"status": "paused", "episode": stop, "episodes": episodes, "until": stop, "from_episode": start},
-        )
+        report("paused", stop)
         return {"status": "paused", "episodes": stop, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     summary: dict[str, Any] = {"episodes": episodes, "wall_s": rows[-1]["wall_s"] if rows else 0.0}
     if job.record_gif:
@@ -255,10 +240,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     # The trained agent without what only training needs: what is published. The checkpoint beside it, with
     # everything, is what extending the run resumes from.
     _publish(job, folder)
-    _write_json(
-        folder / "progress.json",
-        {"status": "finished", "episode": episodes, "episodes": episodes, "from_episode": start},
-    )
+    report("finished", episodes)
     _write_json(folder / "done.json", summary)
     return {"status": "finished", **summary}
 
