@@ -273,7 +273,7 @@ def _curves(
             mean, std = values[:, keep].mean(axis=0), values[:, keep].std(axis=0, ddof=1 if len(group) > 1 else 0)
             x = x_all[keep]
             marker = "." if len(x) <= 60 else None
-            ax.plot(x, mean, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} seeds)", marker=marker)
+            ax.plot(x, mean, color=COLORS[agent], label=_labelled(agent, len(group)), marker=marker)
             ax.fill_between(x, mean - std, mean + std, color=COLORS[agent], alpha=0.25)
             drawn = True
         if zone:
@@ -302,6 +302,11 @@ def _save(fig: Any, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _labelled(agent: str, seeds: int) -> str:
+    """A curve's legend entry: the agent and how many seeds its curve is over."""
+    return f"{LABELS[agent]} ({seeds} seed{'s' if seeds != 1 else ''})"
 
 
 def evaluation_points(run: RunSummary) -> dict[str, list[float]]:
@@ -868,7 +873,7 @@ def _successes_figure(runs: Runs, path: Path) -> None:
         for agent in AGENTS:
             for k, run in enumerate(runs.get((task, agent), [])):
                 counts = np.cumsum([r["success"] > 0 for r in run.rows])
-                label = f"{LABELS[agent]} ({len(runs[(task, agent)])} seeds)" if k == 0 else None
+                label = _labelled(agent, len(runs[(task, agent)])) if k == 0 else None
                 ax.plot(np.arange(1, len(counts) + 1), counts, color=COLORS[agent], alpha=0.8, label=label)
         ax.set_title(task)
         ax.set_xlabel("training episodes")
@@ -967,7 +972,7 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
                     color=COLORS[agent],
                     marker="o",
                     ms=3,
-                    label=f"{LABELS[agent]} ({len(group)} seeds)",
+                    label=_labelled(agent, len(group)),
                 )
             episodes = sum(len(f[0]) for f in flags)
             overall = [sum(int(f[1][:, p].sum()) for f in flags) / max(1, episodes) for p in range(len(panels))]
