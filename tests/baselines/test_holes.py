@@ -170,3 +170,20 @@ def test_the_per_seed_table_reads_each_seed_at_fixed_counts_and_at_the_longest_r
     ai, sac = (line for line in table.splitlines() if line.startswith(("| active", "| SAC")))
     assert ai.endswith("| 4.0 / +0.000 | — | — | [metrics](run/metrics.csv) |")  # 40 of its 60 episodes
     assert sac.endswith("| 4.0 / +0.000 | 10.0 / +0.000 | 18.0 / +0.000 | [metrics](run/metrics.csv) |")
+
+
+def test_the_holes_curve_stops_at_the_episodes_every_seed_has() -> None:
+    from baselines.bench.report import _binned_fractions
+
+    # Seed 0 has 5 episodes, seed 1 only 3: the bins are [0, 2) and [2, 3), over both seeds; seed 0's
+    # episodes 3 and 4 (where only one seed would speak for the legend's two) are left out.
+    flags = [
+        (np.arange(5), np.array([True, False, True, True, True])),
+        (np.arange(3), np.array([False, False, False])),
+    ]
+    centres, fractions = _binned_fractions(flags, episodes=3, bin_episodes=2)
+    assert centres == [1.0, 2.5]
+    assert fractions == [0.25, 0.5]
+    # A seed whose first episode lacks the columns (its index missing) counts only where it has them.
+    centres, fractions = _binned_fractions([(np.array([1]), np.array([True])), flags[1]], 3, 2)
+    assert fractions == [1 / 3, 0.0]

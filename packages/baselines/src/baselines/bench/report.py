@@ -925,10 +925,29 @@ def _visits_section(runs: Runs, figures: Path) -> list[str]:
     return lines
 
 
+def _binned_fractions(
+    flags: list[tuple[np.ndarray, np.ndarray]], episodes: int, bin_episodes: int
+) -> tuple[list[float], list[float]]:
+    """Per bin of ``bin_episodes`` over the first ``episodes`` episodes (the last bin may be shorter): its centre
+    and the fraction of the seeds' episodes in it whose flag is set; ``flags`` holds each seed's (episode
+    indices, flags). Cut at the episodes every seed has, as the other curves are, so that every point is over
+    all the seeds the legend counts."""
+    edges = np.append(np.arange(0, episodes, bin_episodes), episodes)
+    centres, fractions = [], []
+    for lo, hi in itertools.pairwise(edges):
+        hits = [flag[(index >= lo) & (index < hi)] for index, flag in flags]
+        n = sum(len(h) for h in hits)
+        if n:
+            centres.append(0.5 * (lo + hi))
+            fractions.append(sum(int(h.sum()) for h in hits) / n)
+    return centres, fractions
+
+
 def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[str]:
     """For a task with holes: per agent, the fraction of episodes in which the ball got above each row of
-    holes and in which it fell into one, over training (pooled over seeds, per ``bin_episodes``), and a table
-    of the same over the whole run with the median step of the fall; empty where no run has those columns."""
+    holes and in which it fell into one, over training (pooled over seeds, per ``bin_episodes``, up to the
+    episodes every seed has), and a table of the same over the whole run with the median step of the fall;
+    empty where no run has those columns."""
     import matplotlib.pyplot as plt
 
     lines: list[str] = []
@@ -956,16 +975,9 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
                 valid = ~np.isnan(passed)
                 columns = [passed[valid] >= k + 1 for k in range(len(rows))] + [~np.isnan(trapped[valid])]
                 flags.append((np.flatnonzero(valid), np.stack(columns, axis=1), trapped[valid]))
-            longest = max(len(run.rows) for run in group)
-            edges = np.arange(0, longest + bin_episodes, bin_episodes)
+            shortest = min(len(run.rows) for run in group)
             for p, ax in enumerate(axes[0]):
-                centres, fractions = [], []
-                for lo, hi in itertools.pairwise(edges):
-                    hits = [f[1][(f[0] >= lo) & (f[0] < hi), p] for f in flags]
-                    n = sum(len(h) for h in hits)
-                    if n:
-                        centres.append(0.5 * (lo + hi))
-                        fractions.append(sum(int(h.sum()) for h in hits) / n)
+                centres, fractions = _binned_fractions([(f[0], f[1][:, p]) for f in flags], shortest, bin_episodes)
                 ax.plot(
                     centres,
                     fractions,
