@@ -186,7 +186,7 @@ def test_observe_accumulates_each_member_s_log_likelihood_and_an_episode_resets_
         step = gaussian_log_prob(next_state.view(1, 1, -1), mean, std).sum(dim=(-1, -2))
         reward_term = gaussian_log_prob(reward.view(1, 1, -1), r_m, r_s).sum(dim=(-1, -2))
         # The reward is evidence about the members only where the information gain counts it.
-        assert float(reward_term.max() - reward_term.min()) > 0.1  # the members' reward heads disagree
+        assert float((reward_term.max() - reward_term.min()).detach()) > 0.1  # the members' reward heads disagree
         if include_rewards:
             step = step + reward_term
         expected = expected + step.view(-1)
