@@ -444,14 +444,10 @@ def progress_table(task: str, runs: dict[tuple[str, str], list[RunSummary]], sac
     def measured(group: list[RunSummary], episodes: int) -> dict[str, Any]:
         there = [r for r in group if len(r.rows) >= episodes]
         counts, recorded = [0] * len(names), 0
-        for run in there:
-            for r in run.rows[:episodes]:
-                passed = r.get("hole_rows_passed", math.nan)
-                if rows and not math.isnan(passed):
-                    recorded += 1
-                    for k in range(len(rows)):
-                        counts[k] += int(passed >= k + 1)
-                    counts[-1] += int(not math.isnan(r.get("trapped_step", math.nan)))
+        for run in there if rows else []:
+            index, flags, _ = _hole_flags(run, len(rows), episodes)
+            recorded += len(index)
+            counts = [c + int(f) for c, f in zip(counts, flags.sum(axis=0), strict=True)]
         coverage = [100 * r.rows[episodes - 1]["coverage"] for r in there]
         successes = [int(sum(x["success"] > 0 for x in r.rows[:episodes])) for r in there]
         return {"there": there, "coverage": coverage, "successes": successes, "counts": counts, "recorded": recorded}
@@ -498,11 +494,23 @@ def _hole_rows(task: str) -> tuple[float, ...]:
 def _falls(run: RunSummary) -> str:
     """In how many of a run's episodes the ball fell into a hole, of those that recorded it, and the median
     step of the fall ("—" for a run recorded before the column existed)."""
-    recorded = [r for r in run.rows if not math.isnan(r.get("hole_rows_passed", math.nan))]
-    steps = [r["trapped_step"] for r in recorded if not math.isnan(r["trapped_step"])]
-    if not recorded:
+    index, _, trapped = _hole_flags(run, 0)
+    if not len(index):
         return "—"
-    return f"{len(steps)} of {len(recorded)}" + (f", step {np.median(steps):.0f}" if steps else "")
+    steps = trapped[~np.isnan(trapped)]
+    return f"{len(steps)} of {len(index)}" + (f", step {np.median(steps):.0f}" if len(steps) else "")
+
+
+def _hole_flags(run: RunSummary, rows: int, episodes: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of a run's first ``episodes`` episodes (all by default), those that recorded the holes' columns: their
+    indices; per episode, whether the ball got above each of the task's ``rows`` rows of holes and whether it
+    fell into one (episodes x (rows + 1) booleans); and the step of the fall (NaN where it did not fall)."""
+    taken = run.rows[:episodes]
+    passed = np.array([r.get("hole_rows_passed", math.nan) for r in taken], dtype=float)
+    trapped = np.array([r.get("trapped_step", math.nan) for r in taken], dtype=float)
+    valid = ~np.isnan(passed)
+    columns = [passed[valid] >= k + 1 for k in range(rows)] + [~np.isnan(trapped[valid])]
+    return np.flatnonzero(valid), np.stack(columns, axis=1), trapped[valid]
 
 
 def _layout(task: str) -> Any:
@@ -968,13 +976,7 @@ def _holes_section(runs: Runs, figures: Path, bin_episodes: int = 50) -> list[st
             "|---|---|---|" + "---|" * (len(panels) + 1),
         ]
         for agent, group in groups.items():
-            flags = []  # per run: episodes x panels, NaN-free booleans
-            for run in group:
-                passed = np.array([r.get("hole_rows_passed", math.nan) for r in run.rows], dtype=float)
-                trapped = np.array([r.get("trapped_step", math.nan) for r in run.rows], dtype=float)
-                valid = ~np.isnan(passed)
-                columns = [passed[valid] >= k + 1 for k in range(len(rows))] + [~np.isnan(trapped[valid])]
-                flags.append((np.flatnonzero(valid), np.stack(columns, axis=1), trapped[valid]))
+            flags = [_hole_flags(run, len(rows)) for run in group]  # per run: episodes x panels
             shortest = min(len(run.rows) for run in group)
             for p, ax in enumerate(axes[0]):
                 centres, fractions = _binned_fractions([(f[0], f[1][:, p]) for f in flags], shortest, bin_episodes)
