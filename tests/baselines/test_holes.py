@@ -55,7 +55,8 @@ def test_a_grid_without_its_counts_is_refused_and_a_stateless_recorder_loads_not
 def test_the_report_pools_the_seeds_episodes_per_row_and_the_falls(tmp_path: Any) -> None:
     from pathlib import Path
 
-    from baselines.bench.report import RunSummary, _holes_section
+    from baselines.bench.report.runs import RunSummary
+    from baselines.bench.report.sections import holes_section
 
     def run(seed: int, passed: list[float], trapped: list[float]) -> RunSummary:
         rows = [
@@ -71,18 +72,19 @@ def test_the_report_pools_the_seeds_episodes_per_row_and_the_falls(tmp_path: Any
             run(1, [nan, 0, 0, 2], [nan, 3, nan, nan]),  # a row recorded before the columns existed: left out
         ]
     }
-    lines = _holes_section(runs, Path(str(tmp_path)))
+    lines = holes_section(runs, Path(str(tmp_path)))
     row = next(line for line in lines if line.startswith("| active inference"))
     # 7 episodes: above the lower row in 4, above the upper in 2, fell in 3 (steps 5, 9, 3: median 5).
     assert row == "| active inference | 7 | 2 | 0.571 | 0.286 | 0.429 | 5 |"
     assert (Path(str(tmp_path)) / "holes_TiltedPushingMaze-v0.png").exists()
-    assert _holes_section({("TiltedPushing-v0", "ai"): runs[("TiltedPushingMaze-v0", "ai")]}, Path(str(tmp_path))) == []
+    assert holes_section({("TiltedPushing-v0", "ai"): runs[("TiltedPushingMaze-v0", "ai")]}, Path(str(tmp_path))) == []
 
 
 def test_the_per_seed_table_says_how_often_and_when_the_ball_fell_into_a_hole() -> None:
     from pathlib import Path
 
-    from baselines.bench.report import RunSummary, seed_table
+    from baselines.bench.report.runs import RunSummary
+    from baselines.bench.report.tables import seed_table
 
     nan = math.nan
     from baselines.runner import METRIC_FIELDS
@@ -109,7 +111,8 @@ def test_the_per_seed_table_says_how_often_and_when_the_ball_fell_into_a_hole() 
 def test_the_progress_table_compares_the_agents_after_the_same_share_of_their_budgets() -> None:
     from pathlib import Path
 
-    from baselines.bench.report import RunSummary, progress_table
+    from baselines.bench.report.runs import RunSummary
+    from baselines.bench.report.tables import progress_table
 
     nan = math.nan
 
@@ -150,7 +153,8 @@ def test_the_progress_table_compares_the_agents_after_the_same_share_of_their_bu
 def test_the_per_seed_table_reads_each_seed_at_fixed_counts_and_at_the_longest_runs_end() -> None:
     from pathlib import Path
 
-    from baselines.bench.report import RunSummary, seed_table
+    from baselines.bench.report.runs import RunSummary
+    from baselines.bench.report.tables import seed_table
     from baselines.runner import METRIC_FIELDS
 
     nan = math.nan
@@ -173,7 +177,7 @@ def test_the_per_seed_table_reads_each_seed_at_fixed_counts_and_at_the_longest_r
 
 
 def test_the_holes_curve_stops_at_the_episodes_every_seed_has() -> None:
-    from baselines.bench.report import _binned_fractions
+    from baselines.bench.report.statistics import binned_fractions
 
     # Seed 0 has 5 episodes, seed 1 only 3: the bins are [0, 2) and [2, 3), over both seeds; seed 0's
     # episodes 3 and 4 (where only one seed would speak for the legend's two) are left out.
@@ -181,9 +185,9 @@ def test_the_holes_curve_stops_at_the_episodes_every_seed_has() -> None:
         (np.arange(5), np.array([True, False, True, True, True])),
         (np.arange(3), np.array([False, False, False])),
     ]
-    centres, fractions = _binned_fractions(flags, episodes=3, bin_episodes=2)
+    centres, fractions = binned_fractions(flags, episodes=3, bin_episodes=2)
     assert centres == [1.0, 2.5]
     assert fractions == [0.25, 0.5]
     # A seed whose first episode lacks the columns (its index missing) counts only where it has them.
-    centres, fractions = _binned_fractions([(np.array([1]), np.array([True])), flags[1]], 3, 2)
+    centres, fractions = binned_fractions([(np.array([1]), np.array([True])), flags[1]], 3, 2)
     assert fractions == [1 / 3, 0.0]

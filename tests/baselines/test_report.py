@@ -10,18 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.bench.report import (
-    RunSummary,
-    _first_success,
-    _notes_section,
-    _per_seed,
-    _segments_section,
-    _stat,
-    _visit_maps,
-    confidence_interval,
-    evaluation_points,
-    identical_across_tasks,
-)
+from baselines.bench.report.runs import RunSummary, evaluation_points, identical_across_tasks, visit_maps
+from baselines.bench.report.sections import notes_section, segments_section
+from baselines.bench.report.statistics import confidence_interval, per_seed_cell, stat_cell
+from baselines.bench.report.tables import first_success_cell
 from baselines.config import TASKS
 
 
@@ -35,17 +27,17 @@ def test_the_interval_is_student_t_with_n_minus_1_degrees_of_freedom() -> None:
 
 
 def test_table_cells_use_ddof_1_and_show_the_interval_from_three_seeds() -> None:
-    assert _stat([1.0, 3.0], ".2f") == "2.00 ± 1.41"
-    assert _stat([1.0, 2.0, 3.0], ".1f") == "2.0 ± 1.0 [-0.5, 4.5]"
-    assert _stat([math.nan], ".1f") == "—"
+    assert stat_cell([1.0, 3.0], ".2f") == "2.00 ± 1.41"
+    assert stat_cell([1.0, 2.0, 3.0], ".1f") == "2.0 ± 1.0 [-0.5, 4.5]"
+    assert stat_cell([math.nan], ".1f") == "—"
 
 
 def test_a_return_over_few_seeds_shows_each_seed_instead_of_an_interval() -> None:
     # The long run's final evaluation returns: a t interval over them would be [-5.461, 8.844].
-    assert _per_seed([0.02946, 0.02954, 5.01612], ".3f") == "1.692 (0.029 / 0.030 / 5.016)"
-    assert _per_seed([0.5, math.nan], ".1f") == "0.5 (0.5 / —)"
-    assert _per_seed([2.0], ".1f") == "2.0"
-    assert _per_seed([math.nan], ".1f") == "—"
+    assert per_seed_cell([0.02946, 0.02954, 5.01612], ".3f") == "1.692 (0.029 / 0.030 / 5.016)"
+    assert per_seed_cell([0.5, math.nan], ".1f") == "0.5 (0.5 / —)"
+    assert per_seed_cell([2.0], ".1f") == "2.0"
+    assert per_seed_cell([math.nan], ".1f") == "—"
 
 
 def test_first_success_names_the_episodes_of_seeds_that_never_succeeded() -> None:
@@ -53,9 +45,9 @@ def test_first_success_names_the_episodes_of_seeds_that_never_succeeded() -> Non
         rows = [{"episode": float(i), "success": float(i == success_at)} for i in range(episodes)]
         return RunSummary(TASKS[0], "ai", 0, Path("."), rows, False)
 
-    assert _first_success([seed(500), seed(220)]) == "never in 220–500 (0/2)"
-    assert _first_success([seed(40), seed(40)]) == "never in 40 (0/2)"
-    assert _first_success([seed(40, success_at=9), seed(40)]) == "10 (1/2)"
+    assert first_success_cell([seed(500), seed(220)]) == "never in 220–500 (0/2)"
+    assert first_success_cell([seed(40), seed(40)]) == "never in 40 (0/2)"
+    assert first_success_cell([seed(40, success_at=9), seed(40)]) == "10 (1/2)"
 
 
 def _run(task: str, agent: str, returns: list[float], wall: float) -> RunSummary:
@@ -116,18 +108,18 @@ def test_the_visitation_maps_end_with_the_latest_checkpoint_of_a_run_under_way(t
     (tmp_path / "visits").mkdir()
     np.save(tmp_path / "visits" / "episode_000002.npy", np.ones((3, 3)))
     run = RunSummary(TASKS[0], "ai", 0, tmp_path, [], False)
-    assert [e for e, _ in _visit_maps([run])] == [2]
+    assert [e for e, _ in visit_maps([run])] == [2]
     (tmp_path / "checkpoint").mkdir()
     state = plain_values({"episode": 4, "grid": {"counts": np.full((3, 3), 7)}})
     torch.save(state, tmp_path / "checkpoint" / "runner.pt")
-    maps = _visit_maps([run])
+    maps = visit_maps([run])
     assert [e for e, _ in maps] == [2, 5] and maps[-1][1].sum() == 63
 
 
 def test_the_report_shows_the_bench_s_notes_and_each_run_s_segments(tmp_path: Path) -> None:
-    assert _notes_section(tmp_path) == []
+    assert notes_section(tmp_path) == []
     (tmp_path / "notes.md").write_text("## What it shows\n\nNothing yet.\n")
-    assert _notes_section(tmp_path) == ["## What it shows\n\nNothing yet.", ""]
+    assert notes_section(tmp_path) == ["## What it shows\n\nNothing yet.", ""]
     folder = tmp_path / TASKS[0] / "ai" / "seed0"
     folder.mkdir(parents=True)
     segments = [
@@ -137,7 +129,7 @@ def test_the_report_shows_the_bench_s_notes_and_each_run_s_segments(tmp_path: Pa
     ]
     (folder / "segments.json").write_text(json.dumps(segments))
     run = RunSummary(TASKS[0], "ai", 0, folder, [{}] * 8, False)
-    table = "\n".join(_segments_section(tmp_path, {(TASKS[0], "ai"): [run]}))
+    table = "\n".join(segments_section(tmp_path, {(TASKS[0], "ai"): [run]}))
     where = f"{TASKS[0]}/ai/seed0"
     assert f"| {where} | 1–5 | aaa | t0 |" in table
     assert f"| {where} | none kept | bbb | t1 |" in table  # stopped before its first checkpoint
@@ -153,7 +145,7 @@ def test_a_resume_from_an_older_state_replaces_the_segments_it_supersedes(tmp_pa
 
 
 def test_the_report_wraps_its_paragraphs_and_leaves_tables_and_code_alone() -> None:
-    from baselines.bench.report import wrap_prose
+    from baselines.bench.report.sections import wrap_prose
 
     paragraph = " ".join(["word"] * 60) + " [a link](figures/some_long_name.png) end"
     table = "| " + " | ".join(["cell"] * 40) + " |"
