@@ -15,8 +15,6 @@ shows every episode in MuJoCo's viewer (needs a display).
 from __future__ import annotations
 
 import argparse
-import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -24,45 +22,9 @@ import numpy as np
 
 from ai_agent.cli import THREADS_HELP, has_display, positive_int
 from ai_agent.episodes import HELD_OUT_SEED
+from baselines.learners import load_learner, read_run_config
 
 __all__ = ["evaluate_run", "load_learner", "main", "read_run_config"]
-
-
-def read_run_config(run_folder: Path) -> dict[str, Any]:
-    """The ``config.json`` of a bench run folder; a ValueError names the folder when it does not exist or
-    holds no ``config.json``."""
-    if not run_folder.exists():
-        raise ValueError(f"{run_folder} does not exist (expected a bench run folder: <bench>/<task>/<agent>/seed<k>)")
-    config_path = run_folder / "config.json"
-    if not config_path.exists():
-        raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
-    config: dict[str, Any] = json.loads(config_path.read_text())
-    return config
-
-
-def load_learner(run_folder: Path, render_size: int = 480) -> Any:
-    """The run's learner (``MPCLearner`` or ``SACLearner``) with its latest checkpoint loaded, or a finished
-    run's published agent (``final/``) where the checkpoint is not there, for evaluation."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from baselines.config import SAC_AGENTS
-    from baselines.runner import FINAL_AGENT, agent_folder, make_learner
-
-    config = read_run_config(run_folder)
-    task, agent = config["task"], config["agent"]
-    checkpoint = agent_folder(run_folder)  # the latest checkpoint, else the published agent (final/)
-    if checkpoint is None:
-        raise ValueError(
-            f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt) and no published agent "
-            f"({FINAL_AGENT}/)"
-        )
-    learner = make_learner(
-        task, agent, config["agent_config"], config["seed"], config["episodes"], render_size=render_size
-    )
-    if agent in SAC_AGENTS:
-        learner.load(checkpoint, replay_buffer=False)
-    else:
-        learner.load(checkpoint)
-    return learner
 
 
 def evaluate_run(

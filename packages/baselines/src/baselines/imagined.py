@@ -40,8 +40,7 @@ def _record(run_folder: Path, out: Path, seed: int, size: int) -> dict[str, Any]
     from ai_agent.files import render_fps, write_gif
     from ai_agent.loop import RUN_STATE
     from baselines.config import SAC_AGENTS
-    from baselines.evaluate import read_run_config
-    from baselines.runner import FINAL_AGENT, agent_folder, make_learner
+    from baselines.learners import FINAL_AGENT, agent_folder, make_learner, read_run_config
 
     config = read_run_config(run_folder)
     if config["agent"] in SAC_AGENTS:

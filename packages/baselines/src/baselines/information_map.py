@@ -252,8 +252,7 @@ def map_run(
 
     from ai_agent.cli import torch_threads
     from baselines.config import SAC_AGENTS
-    from baselines.evaluate import read_run_config
-    from baselines.runner import FINAL_AGENT, agent_folder, make_learner
+    from baselines.learners import FINAL_AGENT, agent_folder, make_learner, read_run_config
 
     if threads < 1:
         raise ValueError(f"threads must be a positive integer, got {threads}")

@@ -36,30 +36,23 @@ from typing import Any
 from ai_agent.episodes import GIF_SEED_OFFSET
 from ai_agent.files import atomic_write_text, load_checkpoint, render_fps, write_gif
 from ai_agent.loop import METRIC_FIELDS as LOOP_FIELDS
-from ai_agent.loop import PUBLISHED, RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
+from ai_agent.loop import RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
 from baselines.config import SAC_AGENTS, BenchConfig
+from baselines.learners import FINAL_AGENT, make_learner
 from tilted_envs.tilted_pushing import OBSERVATION_NAMES
 
 __all__ = [
     "DEVICES",
-    "FINAL_AGENT",
     "FINISHED_IGNORE",
     "METRIC_FIELDS",
     "SEGMENTS",
     "TIMING_FIELDS",
     "Job",
-    "agent_folder",
     "code_commit",
     "read_metrics",
     "read_segments",
     "run_job",
 ]
-
-FINAL_AGENT = PUBLISHED
-"""A finished run's published agent (``save_policy``): SAC's actor alone (0.3 MB instead of 10-15 MB with the
-replay buffer), the MPC agents' models, normalizers and plan cache without the replay buffer, optimizer and
-training generators (at 1,000 episodes about 5 MB instead of 6). It evaluates exactly as the checkpoint
-does; extending the run resumes from the checkpoint, where this machine still has it."""
 
 FINISHED_IGNORE = ".gitignore"
 """Written into a run's folder when it finishes: ``checkpoint/`` (and ``checkpoint.old/``) stay out of a
@@ -245,36 +238,6 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     return {"status": "finished", **summary}
 
 
-def make_learner(
-    task: str,
-    agent: str,
-    own_config: dict[str, Any],
-    seed: int,
-    episodes: int,
-    device: str = "cpu",
-    render_size: int = 320,
-) -> Any:
-    """The one place a bench's learner is built, for training, publishing and evaluation alike: a
-    ``SACLearner`` (SAC's or SAC + HER's ``own_config``, as a run's ``config.json`` records it under
-    ``agent_config``) sized for ``episodes``, or an ``MPCLearner`` (an ``AgentConfig`` as a dict)."""
-    import gymnasium as gym
-
-    import tilted_envs  # noqa: F401  (registers the tasks)
-    from baselines.config import HERConfig, SACConfig, sac_fields
-
-    if agent in SAC_AGENTS:
-        from baselines.agents.sac import SACLearner
-
-        own = sac_fields(own_config)
-        sac_config = HERConfig(**own) if agent == "sac-her" else SACConfig(**own)
-        steps = episodes * (gym.spec(task).max_episode_steps or 1000)
-        return SACLearner(task, sac_config, seed, total_steps=steps, render_size=render_size, device=device)
-    from ai_agent.config import AgentConfig
-    from baselines.agents.mpc import MPCLearner
-
-    return MPCLearner(task, AgentConfig.from_dict(own_config), render_size=render_size)
-
-
 def _own_config(job: Job, config: BenchConfig) -> dict[str, Any]:
     """The job's agent settings as its ``config.json`` records them (``agent_config``)."""
     from baselines.config import agent_config
@@ -302,17 +265,6 @@ def _publish(job: Job, folder: Path) -> None:
     learner.save_policy(final)
     learner.close()
     atomic_write_text(folder / FINISHED_IGNORE, _FINISHED_IGNORE_TEXT)
-
-
-def agent_folder(run: str | Path) -> Path | None:
-    """Where to load a run's trained agent from: its latest checkpoint, else its published ``final/`` agent
-    (a finished run in a clone of a repository keeps only that); None without either."""
-    run = Path(run)
-    checkpoint = find_checkpoint(run)
-    if checkpoint is not None:
-        return checkpoint
-    final = run / FINAL_AGENT
-    return final if final.is_dir() and any(final.iterdir()) else None
 
 
 def _episodes_done(folder: Path) -> int:
