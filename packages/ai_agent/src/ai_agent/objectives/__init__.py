@@ -7,7 +7,7 @@ from ai_agent.objectives.closed_form import (
     pairwise_information,
 )
 from ai_agent.objectives.free_energy import NESTED_ESTIMATORS, ExpectedFreeEnergy, trajectory_log_likelihoods
-from ai_agent.objectives.information_gain import lautum_information, mutual_information
+from ai_agent.objectives.nested_monte_carlo import lautum_information, mutual_information
 
 __all__ = [
     "NESTED_ESTIMATORS",

@@ -1,6 +1,6 @@
 """Closed-form information gain from the ensemble's Gaussian predictions at shared imagined states.
 
-The nested-Monte-Carlo estimators (:mod:`ai_agent.objectives.information_gain`) score every member's sampled
+The nested-Monte-Carlo estimators (:mod:`ai_agent.objectives.nested_monte_carlo`) score every member's sampled
 trajectory under every other member: E x E forward passes per candidate step. When all members predict
 from the *same* state, their predictions are Gaussians ``p_i = N(mu_i, diag(sigma_i^2))`` over the next
 state (and reward), and the information that one observation ``y`` carries about the member,
@@ -34,7 +34,7 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from ai_agent.objectives.information_gain import inner_log_weights
+from ai_agent.objectives.nested_monte_carlo import inner_log_weights
 
 __all__ = [
     "capped_fraction",
