@@ -43,7 +43,7 @@ def test_a_failing_writer_leaves_the_old_file_untouched(tmp_path: Path) -> None:
 def test_write_gif_writes_every_frame_at_the_given_rate(tmp_path: Path) -> None:
     from PIL import Image
 
-    from ai_agent.files import write_gif
+    from ai_agent.gif import write_gif
 
     frames = [np.full((8, 8, 3), 40 * k, dtype=np.uint8) for k in range(5)]
     write_gif(frames, tmp_path / "episode.gif", fps=4)

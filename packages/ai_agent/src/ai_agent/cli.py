@@ -19,7 +19,8 @@ import torch
 
 from ai_agent.config import PRESETS, AgentConfig, describe_keys, make_config
 from ai_agent.episodes import AGENT_FILE, HELD_OUT_SEED
-from ai_agent.files import FolderInUseError, atomic_write_text, hold_folder, render_fps
+from ai_agent.files import FolderInUseError, atomic_write_text, hold_folder
+from ai_agent.gif import render_fps
 from ai_agent.loop import PUBLISHED, RUN_STATE, RunConfig, check_same_run, find_checkpoint, run
 
 if TYPE_CHECKING:
@@ -248,7 +249,7 @@ def _evaluate_episodes(args: argparse.Namespace, agent: Agent, checkpoint: Path,
         returns.append(ret)
         successes.append(success)
     if args.record is not None and frames:
-        from ai_agent.files import write_gif
+        from ai_agent.gif import write_gif
 
         write_gif(frames, args.record, fps=fps)
     std = float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0

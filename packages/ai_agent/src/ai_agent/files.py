@@ -2,8 +2,8 @@
 the lock that keeps two runs out of one folder.
 
 One helper for every file the packages write while a run may be interrupted (metrics, progress,
-visitation maps, GIFs, reports), one for the checkpoint folder, the one GIF writer of the agent's and
-the bench's commands, and ``hold_folder``, which ``python -m ai_agent train`` and the bench take on their
+visitation maps, GIFs, reports: the GIF writer is ``ai_agent.gif``), one for the checkpoint folder, and
+``hold_folder``, which ``python -m ai_agent train`` and the bench take on their
 ``--out`` folder, and ``load_checkpoint``, through which every checkpoint is read (tensors and plain values
 only: ``torch.load(weights_only=True)``). Temporary names carry the host, the process id and a random
 part, so two writers never share, or delete, each other's temporary.
@@ -38,9 +38,7 @@ __all__ = [
     "atomic_write_text",
     "hold_folder",
     "load_checkpoint",
-    "render_fps",
     "replace_folder",
-    "write_gif",
 ]
 
 LOCK_FILE = ".lock"
@@ -164,33 +162,6 @@ def _sync_directory(directory: Path) -> None:
 def atomic_write_text(path: str | Path, text: str) -> None:
     """``atomic_write`` of a text file (UTF-8)."""
     atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
-def render_fps(env: Any) -> float:
-    """The frame rate a recording of ``env`` plays at in real time: its ``metadata["render_fps"]`` (the tilted
-    tasks set it from their control interval), else 30, what Gymnasium's video recorder assumes."""
-    fps = env.metadata.get("render_fps")
-    return float(fps) if fps else 30.0
-
-
-def write_gif(frames: list[Any], path: str | Path, fps: float) -> None:
-    """Rendered ``rgb_array`` frames as a looping animated GIF at ``fps`` frames per second (atomically).
-
-    Needs Pillow (``pip install pillow``; the bench installs it), imported only here.
-    """
-    try:
-        from PIL import Image
-    except ImportError:
-        raise ImportError("writing a GIF needs Pillow: pip install pillow") from None
-    if not frames:
-        raise ValueError(f"no frames to write to {path}")
-    images = [Image.fromarray(frame) for frame in frames]
-    duration = max(1, round(1000 / fps))
-
-    def save(tmp: Path) -> None:
-        images[0].save(tmp, save_all=True, append_images=images[1:], duration=duration, loop=0)
-
-    atomic_write(path, save)
 
 
 class FolderInUseError(RuntimeError):

@@ -62,7 +62,7 @@ def _evaluate(
     for k in tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress, dynamic_ncols=True):
         result = learner.evaluate(seed + k, render=record is not None and k == 0)
         if record is not None and result.frames:
-            from ai_agent.files import render_fps, write_gif
+            from ai_agent.gif import render_fps, write_gif
 
             write_gif(result.frames, record, fps=render_fps(learner.env))
         returns.append(result.ret)

@@ -37,7 +37,7 @@ def record(
 def _record(run_folder: Path, out: Path, seed: int, size: int) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
     # The drawing is the MPC learner's (its evaluation frames carry it): this module uses it, never the reverse.
-    from ai_agent.files import render_fps, write_gif
+    from ai_agent.gif import render_fps, write_gif
     from ai_agent.loop import RUN_STATE
     from baselines.config import SAC_AGENTS
     from baselines.learners import FINAL_AGENT, agent_folder, make_learner, read_run_config

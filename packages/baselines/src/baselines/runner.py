@@ -34,7 +34,8 @@ from pathlib import Path
 from typing import Any
 
 from ai_agent.episodes import GIF_SEED_OFFSET
-from ai_agent.files import atomic_write_text, load_checkpoint, render_fps, write_gif
+from ai_agent.files import atomic_write_text, load_checkpoint
+from ai_agent.gif import render_fps, write_gif
 from ai_agent.loop import METRIC_FIELDS as LOOP_FIELDS
 from ai_agent.loop import RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
 from baselines.config import SAC_AGENTS, BenchConfig
