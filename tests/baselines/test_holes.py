@@ -11,7 +11,8 @@ import pytest
 
 import tilted_envs  # noqa: F401
 from ai_agent.episodes import EpisodeResult
-from baselines.coverage import HoleRecorder, VisitationGrid, hole_rows
+from baselines.coverage import VisitationGrid
+from baselines.holes import HoleRecorder, hole_rows
 
 
 def _episode(heights: list[float], trapped_from: int | None = None) -> EpisodeResult:

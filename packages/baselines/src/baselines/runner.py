@@ -168,7 +168,8 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
-    from baselines.coverage import HoleRecorder, VisitationGrid, VisitationRecorder
+    from baselines.coverage import VisitationGrid, VisitationRecorder
+    from baselines.holes import HoleRecorder
 
     torch.set_num_threads(max(1, job.threads))
     config = BenchConfig.from_dict(job.config)

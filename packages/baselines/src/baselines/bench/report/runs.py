@@ -183,7 +183,7 @@ def task_layout(task: str) -> Any:
 
 
 def task_hole_rows(task: str) -> tuple[float, ...]:
-    from baselines.coverage import hole_rows
+    from baselines.holes import hole_rows
 
     return hole_rows(task_layout(task))
 
