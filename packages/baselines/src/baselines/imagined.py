@@ -38,9 +38,9 @@ def _record(run_folder: Path, out: Path, seed: int, size: int) -> dict[str, Any]
     os.environ.setdefault("MUJOCO_GL", "egl")
     # The drawing is the MPC learner's (its evaluation frames carry it): this module uses it, never the reverse.
     from ai_agent.gif import render_fps, write_gif
-    from ai_agent.loop import RUN_STATE
+    from ai_agent.loop import PUBLISHED, RUN_STATE
     from baselines.config import SAC_AGENTS
-    from baselines.learners import FINAL_AGENT, agent_folder, make_learner, read_run_config
+    from baselines.learners import agent_folder, make_learner, read_run_config
 
     config = read_run_config(run_folder)
     if config["agent"] in SAC_AGENTS:
@@ -49,7 +49,7 @@ def _record(run_folder: Path, out: Path, seed: int, size: int) -> dict[str, Any]
     if checkpoint is None:
         raise FileNotFoundError(
             f"{run_folder} holds no complete checkpoint yet (checkpoint/{RUN_STATE}) and no published agent "
-            f"({FINAL_AGENT}/)"
+            f"({PUBLISHED}/)"
         )
     learner = make_learner(
         config["task"], config["agent"], config["agent_config"], config["seed"], config["episodes"], render_size=size

@@ -251,8 +251,9 @@ def map_run(
     import gymnasium as gym
 
     from ai_agent.cli import torch_threads
+    from ai_agent.loop import PUBLISHED
     from baselines.config import SAC_AGENTS
-    from baselines.learners import FINAL_AGENT, agent_folder, make_learner, read_run_config
+    from baselines.learners import agent_folder, make_learner, read_run_config
 
     if threads < 1:
         raise ValueError(f"threads must be a positive integer, got {threads}")
@@ -261,7 +262,7 @@ def map_run(
         raise ValueError(f"{run_folder} is a {config['agent']} run: only the MPC agents have a model to map")
     checkpoint = agent_folder(run_folder)
     if checkpoint is None:
-        raise FileNotFoundError(f"{run_folder} holds no complete checkpoint and no published agent ({FINAL_AGENT}/)")
+        raise FileNotFoundError(f"{run_folder} holds no complete checkpoint and no published agent ({PUBLISHED}/)")
     with torch_threads(threads):  # process-wide: restored on return
         args = (config["task"], config["agent"], config["agent_config"], config["seed"], config["episodes"])
         learner = make_learner(*args)

@@ -16,13 +16,7 @@ from typing import Any
 from ai_agent.loop import PUBLISHED, find_checkpoint
 from baselines.config import SAC_AGENTS
 
-__all__ = ["FINAL_AGENT", "agent_folder", "load_learner", "make_learner", "read_run_config"]
-
-FINAL_AGENT = PUBLISHED
-"""A finished run's published agent (``save_policy``): SAC's actor alone (0.3 MB instead of 10-15 MB with the
-replay buffer), the MPC agents' models, normalizers and plan cache without the replay buffer, optimizer and
-training generators (at 1,000 episodes about 5 MB instead of 6). It evaluates exactly as the checkpoint
-does; extending the run resumes from the checkpoint, where this machine still has it."""
+__all__ = ["agent_folder", "load_learner", "make_learner", "read_run_config"]
 
 
 def make_learner(
@@ -62,7 +56,7 @@ def agent_folder(run: str | Path) -> Path | None:
     checkpoint = find_checkpoint(run)
     if checkpoint is not None:
         return checkpoint
-    final = run / FINAL_AGENT
+    final = run / PUBLISHED
     return final if final.is_dir() and any(final.iterdir()) else None
 
 
@@ -88,7 +82,7 @@ def load_learner(run_folder: Path, render_size: int = 480) -> Any:
     if checkpoint is None:
         raise ValueError(
             f"{run_folder} holds no complete checkpoint yet (checkpoint/runner.pt) and no published agent "
-            f"({FINAL_AGENT}/)"
+            f"({PUBLISHED}/)"
         )
     learner = make_learner(
         task, agent, config["agent_config"], config["seed"], config["episodes"], render_size=render_size

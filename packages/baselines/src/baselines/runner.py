@@ -37,9 +37,9 @@ from ai_agent.episodes import GIF_SEED_OFFSET
 from ai_agent.files import atomic_write_text, load_checkpoint
 from ai_agent.gif import render_fps, write_gif
 from ai_agent.loop import METRIC_FIELDS as LOOP_FIELDS
-from ai_agent.loop import RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
+from ai_agent.loop import PUBLISHED, RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
 from baselines.config import SAC_AGENTS, BenchConfig
-from baselines.learners import FINAL_AGENT, make_learner
+from baselines.learners import make_learner
 from tilted_envs.tilted_pushing import OBSERVATION_NAMES
 
 __all__ = [
@@ -137,7 +137,7 @@ def run_job(job: Job) -> dict[str, Any]:
         summary = json.loads(done.read_text())
         episodes = BenchConfig.from_dict(job.config).episodes_for(job.task, job.agent)
         if summary.get("episodes") == episodes:
-            if not (folder / FINAL_AGENT).is_dir() and find_checkpoint(folder) is not None:
+            if not (folder / PUBLISHED).is_dir() and find_checkpoint(folder) is not None:
                 try:
                     _publish(job, folder)  # finished by a version of the bench that published no MPC agent
                 except Exception:
@@ -253,7 +253,10 @@ def _publish(job: Job, folder: Path) -> None:
     """``final/`` from the finished run's last checkpoint, and the ``.gitignore`` that keeps the checkpoint out
     of a repository. From the checkpoint, not from the learner in memory: the final evaluation and the GIF
     have drawn from the agent's evaluation generator since, and the published agent is to evaluate exactly
-    as the checkpoint does."""
+    as the checkpoint does. It holds SAC's actor alone (0.3 MB instead of 10-15 MB with the replay buffer),
+    or the MPC agents' models, normalizers and plan cache without the replay buffer, optimizer and training
+    generators (at 1,000 episodes about 5 MB instead of 6); extending the run resumes from the checkpoint,
+    where this machine still has it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     config = BenchConfig.from_dict(job.config)
     episodes = config.episodes_for(job.task, job.agent)
@@ -262,7 +265,7 @@ def _publish(job: Job, folder: Path) -> None:
     if checkpoint is None:
         raise FileNotFoundError(f"{folder} is finished but holds no checkpoint to publish its agent from")
     learner.load(checkpoint)
-    final = folder / FINAL_AGENT
+    final = folder / PUBLISHED
     final.mkdir(exist_ok=True)
     learner.save_policy(final)
     learner.close()
