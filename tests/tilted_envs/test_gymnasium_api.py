@@ -21,7 +21,8 @@ def test_check_env_passes_without_warnings(task: str, rotation: bool) -> None:
     env = gym.make(task, finger_rotation=rotation)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        # "human" needs a display; the offscreen modes are checked below and in test_rendering.
+        # "human" warns without a display (test_rendering runs check_env's defaults headless, in a process of
+        # its own); the offscreen modes are checked below and in test_rendering.
         check_env(env.unwrapped, skip_render_check=True)
     env.close()
 

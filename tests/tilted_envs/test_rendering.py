@@ -101,9 +101,44 @@ def test_human_mode_opens_the_viewer(display: str) -> None:
     assert out.stdout.strip() == "WindowViewer"
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is for X11 / Wayland")
-def test_human_mode_without_a_display_is_a_message_not_an_abort() -> None:
+def _headless() -> dict[str, str]:
+    """This process's environment without a display, rendering offscreen through EGL."""
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    out = subprocess.run([sys.executable, "-c", HUMAN_EPISODE], env=env, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 1, out.stderr[-2000:]  # a Python exception, not a C abort (-6)
-    assert "render_mode='human' needs a display" in out.stderr and "MUJOCO_GL=egl" in out.stderr
+    return {**env, "MUJOCO_GL": "egl"}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is for X11 / Wayland")
+def test_human_mode_without_a_display_warns_once_and_opens_no_viewer() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", HUMAN_EPISODE], env=_headless(), capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]  # neither a C abort (-6) of the viewer nor an exception
+    assert out.stdout.strip() == "NoneType"  # reset and three steps rendered, and no viewer was made
+    assert out.stderr.count("render_mode='human' needs a display") == 1 and "MUJOCO_GL=egl" in out.stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is for X11 / Wayland")
+def test_demo_with_human_but_no_display_is_a_usage_error() -> None:
+    command = [sys.executable, "-m", "tilted_envs.demo", "--env", "TiltedPushing-v0", "--human"]
+    out = subprocess.run(command, env=_headless(), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "--human needs a display" in out.stderr, out.stderr[-2000:]
+
+
+CHECK_ENV = """
+import sys, gymnasium as gym, tilted_envs
+from gymnasium.utils.env_checker import check_env
+env = gym.make(sys.argv[1])
+check_env(env.unwrapped)  # the default arguments: every declared render mode, "human" included
+env.close()
+print("passed")
+"""
+
+
+# In a process of its own: a viewer opened without a display aborts the process, which would take pytest with it.
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is for X11 / Wayland")
+@pytest.mark.parametrize("task", ["TiltedPushing-v0", "TiltedPushing-v1", "TiltedPushingMaze-v1"])
+def test_check_env_with_its_default_arguments_passes_headless(task: str) -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", CHECK_ENV, task], env=_headless(), capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0 and out.stdout.strip() == "passed", out.stderr[-3000:]

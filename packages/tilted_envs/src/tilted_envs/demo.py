@@ -21,6 +21,7 @@ import numpy as np
 
 import tilted_envs
 from tilted_envs.scripted import ScriptedPusher, WaypointPusher
+from tilted_envs.tilted_pushing import _has_display
 
 POLICIES = ("scripted", "random")
 
@@ -94,14 +95,15 @@ def main(argv: list[str] | None = None) -> int:
         if path is not None and not os.access(path.parent.resolve(), os.W_OK):
             parser.error(f"cannot write {path}: folder {path.parent.resolve()} is not writable")
 
+    if args.human and sys.platform.startswith("linux") and not _has_display():
+        # The env would warn and show nothing (its render() without a display): a command asked for a window.
+        parser.error("--human needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); use --record out.gif")
+
     render_mode = "human" if args.human else ("rgb_array" if args.record or args.snapshot else None)
     kwargs: dict[str, Any] = {"render_mode": render_mode}
     if render_mode == "rgb_array":
         kwargs.update(width=args.width, height=args.height)
-    try:
-        env = gym.make(args.env, **kwargs)
-    except RuntimeError as e:  # e.g. --human without a display
-        parser.error(str(e))
+    env = gym.make(args.env, **kwargs)
     policy = make_policy(env, args.policy)
     all_frames: list[np.ndarray] = []
     for k in range(args.episodes):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import warnings
 from importlib import resources
 from string import Template
 from typing import Any
@@ -239,12 +240,9 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         utils.EzPickle.__init__(self, **arguments, **kwargs)
         if kwargs:
             raise TypeError(f"TiltedPushingEnv got unexpected arguments {sorted(kwargs)}")
-        if render_mode == "human" and sys.platform.startswith("linux") and not _has_display():
-            # MuJoCo's viewer would abort the process with a C assertion instead.
-            raise RuntimeError(
-                "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
-                "use render_mode='rgb_array' (with MUJOCO_GL=egl for offscreen rendering)"
-            )
+        # As Gymnasium's MuJoCo envs, the viewer of render_mode="human" opens at the first render(), not here
+        # (see render: without a display it warns instead).
+        self._warned_no_display = False
         if isinstance(layout, str):
             if layout not in _LAYOUTS:
                 raise ValueError(f"layout={layout!r} is not known; use one of {sorted(_LAYOUTS)} or a TableLayout")
@@ -506,8 +504,21 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         reward = float(info["is_success"]) + self.action_reward(a)
         terminated = self.terminate_when_trapped and info.get("trapped", False)
         if self.render_mode == "human":
-            self.render()  # type: ignore[no-untyped-call]  # MujocoEnv.render has no annotations
+            self.render()
         return observation, reward, terminated, False, info
+
+    def render(self) -> Any:
+        """``MujocoEnv.render``: a frame in the offscreen modes; in "human" mode MuJoCo's viewer, opened at the
+        first call. Without a display (Linux, neither DISPLAY nor WAYLAND_DISPLAY set) the viewer would abort the
+        process with a C assertion of GLFW's, so "human" then warns once and shows nothing: the env still steps,
+        and ``gymnasium.utils.env_checker.check_env``, which makes the env in every declared mode, passes on a
+        headless machine."""
+        if self.render_mode == "human" and sys.platform.startswith("linux") and not _has_display():
+            if not self._warned_no_display:
+                warnings.warn(NO_DISPLAY_WARNING, stacklevel=2)
+                self._warned_no_display = True
+            return None
+        return super().render()  # type: ignore[no-untyped-call]  # MujocoEnv.render has no annotations
 
     def reset_model(self) -> NDArray[np.float32]:  # type: ignore[override]  # float32, as in step
         options = self._reset_options or {}
@@ -600,6 +611,13 @@ class TiltedPushingEnv(MujocoEnv, utils.EzPickle):
         if p.shape != (2,) or not np.all(np.isfinite(p)) or abs(p[0]) > hx or abs(p[1]) > hy:
             raise ValueError(f"reset option {name}={value!r} must be (x, y) with |x| <= {hx:.4g} and |y| <= {hy:.4g} m")
         return p
+
+
+NO_DISPLAY_WARNING = (
+    "render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set): nothing is shown; "
+    "use render_mode='rgb_array' (with MUJOCO_GL=egl for offscreen rendering)"
+)
+"""The warning of the first ``render()`` in "human" mode on a machine without a display."""
 
 
 def _has_display() -> bool:
