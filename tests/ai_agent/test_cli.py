@@ -179,3 +179,55 @@ def test_an_env_given_as_module_colon_id_imports_its_module_and_resolves(
     assert "--env 'no_such_module:Line-v0': its module 'no_such_module' cannot be imported" in last, last
     with pytest.raises(ValueError, match="'tilted_envs:NoSuchTask-v0' is not a registered Gymnasium id"):
         env_spec("tilted_envs:NoSuchTask-v0")
+
+
+def _main_after_ctrl_c(argv: list[str]) -> int:
+    """``main(argv)``, failing the test (not ending the session, as a KeyboardInterrupt in pytest would) if
+    Ctrl-C gets out of it: Python would then print its traceback."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("KeyboardInterrupt escaped main: Python would print its traceback")
+
+
+def test_ctrl_c_in_train_exits_130_with_one_line_naming_the_checkpoint_and_the_same_command_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import ai_agent.cli
+    from ai_agent.loop import read_metrics, run
+
+    out = tmp_path / "run"
+    argv = _train(out, ENV_ID, "--episodes", "2")[3:]  # main's arguments: after "python -m ai_agent"
+
+    def interrupted_after_one_episode(run_config: object, config: object, progress: object, on_step: object) -> None:
+        def then_ctrl_c(row: dict[str, float]) -> None:  # called once the episode is checkpointed
+            raise KeyboardInterrupt
+
+        run(run_config, config, then_ctrl_c, on_step)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ai_agent.cli, "run", interrupted_after_one_episode)
+    capsys.readouterr()
+    assert _main_after_ctrl_c(argv) == 130
+    err = capsys.readouterr().err
+    line = err.strip().splitlines()[-1]
+    assert line == f"interrupted: the checkpoint is at {out / 'checkpoint'}; rerun the same command to resume it"
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    monkeypatch.setattr(ai_agent.cli, "run", run)
+    assert main(argv) == 0  # the same command goes on from that checkpoint
+    assert [row["episode"] for row in read_metrics(out / "metrics.csv")] == [0, 1]
+
+
+def test_ctrl_c_before_the_first_checkpoint_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import ai_agent.cli
+
+    def ctrl_c(*args: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ai_agent.cli, "run", ctrl_c)
+    out = tmp_path / "run"
+    assert _main_after_ctrl_c(_train(out, ENV_ID)[3:]) == 130
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    expected = f"interrupted before the run's first checkpoint ({out} holds none): rerun the same command to start it"
+    assert line == expected

@@ -261,12 +261,39 @@ def _evaluate_episodes(args: argparse.Namespace, agent: Agent, checkpoint: Path,
     return 0
 
 
+INTERRUPTED = 130
+"""The exit status after Ctrl-C: 128 + SIGINT, what a shell reports for a process the signal ended."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; bad arguments exit with the parser's one-line usage error (status 2)."""
+    """Run the command line; bad arguments exit with the parser's one-line usage error (status 2). Ctrl-C
+    exits with ``INTERRUPTED`` and one line instead of a traceback: for ``train``, where the run's checkpoint
+    is, from which the same command resumes."""
     parser = _parser()
     args = parser.parse_args(argv)
-    if args.command == "eval":
-        return _evaluate(parser, args)
+    try:
+        if args.command == "eval":
+            return _evaluate(parser, args)
+        return _train_command(parser, args)
+    except KeyboardInterrupt:
+        print(interrupted_message(args), file=sys.stderr)
+        return INTERRUPTED
+
+
+def interrupted_message(args: argparse.Namespace) -> str:
+    """The line Ctrl-C leaves: for ``train``, the checkpoint the run's ``--out`` holds (each one is complete:
+    a checkpoint is swapped in whole) and that the same command resumes from it."""
+    if args.command != "train":
+        return "interrupted: nothing was written"
+    out: Path = args.out
+    checkpoint = find_checkpoint(out) if out.is_dir() else None
+    if checkpoint is None:
+        return f"interrupted before the run's first checkpoint ({out} holds none): rerun the same command to start it"
+    return f"interrupted: the checkpoint is at {checkpoint}; rerun the same command to resume it"
+
+
+def _train_command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``train``: check the arguments (usage errors), then train in ``--out``, which this process holds."""
     _import_modules(parser, args.imports)
     try:
         env_spec(args.env)
@@ -369,6 +396,9 @@ def _train(args: argparse.Namespace, run_config: RunConfig, config: AgentConfig)
 
     try:
         rows = run(run_config, config, progress, on_step)
+    except KeyboardInterrupt:
+        bar.close()  # main's line about the checkpoint then starts a line of its own
+        raise
     except Exception as e:  # interrupts and exits pass through: they are not failures of the run
         bar.close()
         atomic_write_text(error_file, traceback.format_exc())
