@@ -196,3 +196,27 @@ def test_jobs_are_weighed_by_the_per_episode_wall_time_docs_bench_md_measured(tm
         per_episode = sum(measured[job.agent]) / 2
         assert job.cost / job.stop == pytest.approx(per_episode, rel=0.02), (job.agent, per_episode)
     assert [j.cost for j in jobs] == sorted((j.cost for j in jobs), reverse=True)  # the longest first
+
+
+def test_ctrl_c_in_the_bench_exits_130_with_one_line_and_lets_the_folder_go(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import baselines.bench.cli
+    from ai_agent.files import LOCK_OWNER_FILE
+
+    def ctrl_c(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(baselines.bench.cli, "run_bench", ctrl_c)
+    out = tmp_path / "bench"
+    try:
+        status = main(["--preset", "smoke", "--out", str(out), "--no-progress"])
+    except KeyboardInterrupt:
+        pytest.fail("KeyboardInterrupt escaped main: Python would print its traceback")
+    assert status == 130
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert line == (
+        f"interrupted: each run's checkpoint is in its folder under {out} (<task>/<agent>/seed<k>/checkpoint); "
+        "rerun the same command to resume them"
+    )
+    assert not (out / LOCK_OWNER_FILE).exists()  # the lock was let go: the same command can start at once

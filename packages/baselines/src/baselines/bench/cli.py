@@ -93,8 +93,13 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+INTERRUPTED = 130
+"""The exit status after Ctrl-C (128 + SIGINT, as a shell reports it; ``python -m ai_agent train``'s too)."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the bench's command line; bad arguments (and a folder another bench holds) are one-line errors."""
+    """Run the bench's command line; bad arguments (and a folder another bench holds) are one-line errors, and
+    Ctrl-C exits with ``INTERRUPTED`` and one line saying that the same command resumes the bench."""
     p = parser()
     args = p.parse_args(argv)
     holding = contextlib.ExitStack()  # the lock on --out, held from the check of its settings to the report
@@ -142,20 +147,25 @@ def main(argv: list[str] | None = None) -> int:
         holding.close()
         p.error(str(e))
     command = relative_command("python -m baselines.bench " + shlex.join(sys.argv[1:] if argv is None else argv))
-    with holding:
-        result = run_bench(
-            config,
-            out,
-            workers=args.workers,
-            threads=args.threads,
-            ray=args.ray,
-            progress=not args.no_progress,
-            title=preset,
-            command=command,
-            device=args.device,
-            until=args.until,
-            report=not args.no_report,
-        )
+    try:
+        with holding:
+            result = run_bench(
+                config,
+                out,
+                workers=args.workers,
+                threads=args.threads,
+                ray=args.ray,
+                progress=not args.no_progress,
+                title=preset,
+                command=command,
+                device=args.device,
+                until=args.until,
+                report=not args.no_report,
+            )
+    except KeyboardInterrupt:
+        # Ctrl-C stops every job (run_job lets it through): one line instead of the tracebacks of the pool.
+        print(interrupted_message(out), file=sys.stderr)
+        return INTERRUPTED
     if result.report is None:
         print(f"no report written (--no-report): python -m baselines.bench --out {out} --report-only writes it")
     else:
@@ -166,6 +176,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(result.failed)} run(s) failed: {', '.join(result.failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+def interrupted_message(out: Path) -> str:
+    """The line Ctrl-C leaves: where the runs' checkpoints are and that the same command resumes the bench."""
+    return (
+        f"interrupted: each run's checkpoint is in its folder under {out} (<task>/<agent>/seed<k>/checkpoint); "
+        "rerun the same command to resume them"
+    )
 
 
 def _check_device(device: str) -> None:
