@@ -3,7 +3,9 @@ one torch thread unless asked for more."""
 
 from __future__ import annotations
 
+import json
 import subprocess
+import sys
 from pathlib import Path
 from typing import ClassVar
 
@@ -231,3 +233,22 @@ def test_ctrl_c_before_the_first_checkpoint_says_so(
     line = capsys.readouterr().err.strip().splitlines()[-1]
     expected = f"interrupted before the run's first checkpoint ({out} holds none): rerun the same command to start it"
     assert line == expected
+
+
+def test_a_run_records_the_module_of_its_env_and_eval_imports_it_without_import(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    trained = subprocess.run(_train(out, ENV_ID, "--episodes", "1"), capture_output=True, text=True, cwd=ROOT)
+    assert trained.returncode == 0, trained.stderr[-2000:]
+    config_path = out / "config.json"
+    recorded = json.loads(config_path.read_text())
+    assert recorded["env_module"] == "tests.ai_agent.toy_env"  # where LineEnv is, which registers ENV_ID
+    evaluate = [sys.executable, "-m", "ai_agent", "eval", "--checkpoint", str(out), "--episodes", "1"]
+    result = subprocess.run([*evaluate, "--no-progress"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.startswith(f"{ENV_ID}, ")
+    # Without the record (a run written before it existed, of an env that is not a tilted task) the same
+    # command cannot find the env: what the record is for.
+    del recorded["env_module"]
+    config_path.write_text(json.dumps(recorded))
+    result = subprocess.run([*evaluate, "--no-progress"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 2 and "is not a registered Gymnasium id" in result.stderr, result.stderr[-2000:]

@@ -21,7 +21,16 @@ from ai_agent.config import PRESETS, AgentConfig, describe_keys, make_config
 from ai_agent.episodes import AGENT_FILE, HELD_OUT_SEED
 from ai_agent.files import FolderInUseError, atomic_write_text, hold_folder
 from ai_agent.gif import render_fps
-from ai_agent.loop import PUBLISHED, RUN_STATE, RunConfig, check_same_run, find_checkpoint, run
+from ai_agent.loop import (
+    ENV_MODULE,
+    PUBLISHED,
+    RUN_STATE,
+    RunConfig,
+    check_same_run,
+    find_checkpoint,
+    import_env_module,
+    run,
+)
 
 if TYPE_CHECKING:
     from ai_agent.agent import Agent
@@ -132,8 +141,9 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _checkpoint_and_env(path: Path) -> tuple[Path, str | None]:
-    """The agent file that ``--checkpoint path`` names and the env id its run recorded (None if none is).
+def _checkpoint_and_env(path: Path) -> tuple[Path, str | None, str | None]:
+    """The agent file that ``--checkpoint path`` names, the env id its run recorded and the module its env
+    needs imported (``ai_agent.loop.ENV_MODULE``; None where the run recorded none).
 
     ``path`` is a run folder (of ``train`` or of the bench: its latest complete checkpoint, the loop's
     ``find_checkpoint``, else a finished bench run's published agent, ``final/``, as ``python -m
@@ -161,14 +171,15 @@ def _checkpoint_and_env(path: Path) -> tuple[Path, str | None]:
         agent_file, run_folder = path, path.parent.parent  # <run>/checkpoint/agent.pt
     else:
         raise ValueError(f"--checkpoint {path} does not exist")
-    env_id = None
+    env_id = module = None
     for config in (run_folder / "config.json", agent_file.parent / "config.json"):
         if config.exists():
             data = json.loads(config.read_text())
             # The bench records its task at the top, train records the run's settings under "run".
             env_id = data.get("task") or data.get("run", {}).get("env_id")
+            module = data.get(ENV_MODULE)
             break
-    return agent_file, env_id
+    return agent_file, env_id, module
 
 
 def env_spec(env_id: str) -> gym.envs.registration.EnvSpec:
@@ -203,13 +214,17 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from ai_agent.agent import Agent
 
     try:
-        checkpoint, recorded = _checkpoint_and_env(args.checkpoint)
+        checkpoint, recorded, module = _checkpoint_and_env(args.checkpoint)
     except ValueError as e:
         parser.error(str(e))
     env_id = args.env or recorded
     if env_id is None:
         parser.error(f"no env recorded beside {checkpoint}: pass --env")
     _import_modules(parser, args.imports)
+    try:
+        import_env_module(env_id, module)  # what the run recorded registers its env: no --import needed
+    except ImportError as e:
+        parser.error(f"the run's env module {module!r} cannot be imported ({e}); install its package")
     try:
         env_spec(env_id)
     except ValueError as e:

@@ -52,6 +52,7 @@ from ai_agent.files import atomic_write, atomic_write_text, hold_folder, load_ch
 __all__ = [
     "CHECKPOINT",
     "DIAGNOSTIC_FIELDS",
+    "ENV_MODULE",
     "EVAL_SEED_OFFSET",
     "FINAL_EVALUATION",
     "METRIC_FIELDS",
@@ -60,8 +61,10 @@ __all__ = [
     "TIMING_FIELDS",
     "Recorder",
     "RunConfig",
+    "env_module",
     "evaluation_seeds",
     "find_checkpoint",
+    "import_env_module",
     "log_scalars",
     "read_final_evaluation",
     "read_metrics",
@@ -325,6 +328,49 @@ def log_scalars(writer: Any, row: dict[str, Any], step: int) -> None:
             writer.add_scalar(key, value, step)
 
 
+ENV_MODULE = "env_module"
+"""The key of a run's ``config.json`` that names the module to import for its env id to be registered
+(``env_module``), so that evaluating the run needs no ``--import``."""
+RECORDED_BEFORE_ENV_MODULE = ("tilted_envs",)
+"""What a run folder written before ``ENV_MODULE`` existed may need imported: the runs of that time, this
+repository's committed ones, were all of the tilted tasks."""
+
+
+def env_module(env_id: str) -> str | None:
+    """The module of ``env_id``'s registered entry point (``tilted_envs.tilted_pushing`` for the tilted tasks):
+    importing it imports its package too, whose ``__init__`` (or the module itself) registers the env. None
+    for an unregistered id or an entry point defined in a script (``__main__``, which no later process has).
+    An id in Gymnasium's ``module:EnvId`` form names its module itself."""
+    prefix = env_id.rpartition(":")[0]
+    if prefix:
+        return prefix
+    try:
+        entry = gym.spec(env_id).entry_point
+    except gym.error.Error:
+        return None
+    module = entry.partition(":")[0] if isinstance(entry, str) else getattr(entry, "__module__", None)
+    return module if module and module != "__main__" else None
+
+
+def import_env_module(env_id: str, module: str | None) -> None:
+    """Register ``env_id`` for a run that recorded ``module`` (its ``config.json``'s ``ENV_MODULE``): import
+    it. A run recorded before the field existed (``module`` None) whose env is not registered gets each of
+    ``RECORDED_BEFORE_ENV_MODULE`` tried instead (one that is not installed is skipped). An ImportError of a
+    recorded module passes through: the run cannot be evaluated where its env's package is missing."""
+    import importlib
+
+    if module is not None:
+        importlib.import_module(module)
+        return
+    if env_id.rpartition(":")[2] in gym.registry:
+        return
+    for fallback in RECORDED_BEFORE_ENV_MODULE:
+        try:
+            importlib.import_module(fallback)
+        except ImportError:
+            continue
+
+
 @dataclass
 class RunConfig:
     env_id: str
@@ -360,9 +406,8 @@ def run(
     # On resume, run_loop replaces this agent with the checkpoint's (whose config is the recorded one).
     learner = AgentLearner(env, Agent(env.observation_space, env.action_space, agent_config))
     if find_checkpoint(out) is None:
-        atomic_write_text(
-            out / "config.json", json.dumps({"run": _jsonable(config), "agent": agent_config.to_dict()}, indent=2)
-        )
+        recorded = {"run": _jsonable(config), "agent": agent_config.to_dict(), ENV_MODULE: env_module(config.env_id)}
+        atomic_write_text(out / "config.json", json.dumps(recorded, indent=2))
     try:
         return run_loop(
             learner,
@@ -390,7 +435,8 @@ def check_same_run(out: Path, config: RunConfig, agent_config: AgentConfig) -> N
     recorded = json.loads(recorded_path.read_text())
     mine = {"run": _jsonable(config), "agent": agent_config.to_dict()}
     # A setting added after the run was recorded counts as what the run did without it.
-    differ = changed_settings(recorded, mine, _ADDED_LATER, ignored=("run.episodes", "run.out"))
+    # Where the env is defined is not a setting of the run.
+    differ = changed_settings(recorded, mine, _ADDED_LATER, ignored=("run.episodes", "run.out", ENV_MODULE))
     if differ:
         raise ValueError(
             f"{out} holds a run with other settings ({describe_changes(differ)}); resume it with the same settings "

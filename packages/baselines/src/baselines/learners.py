@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ai_agent.loop import PUBLISHED, find_checkpoint
+from ai_agent.loop import ENV_MODULE, PUBLISHED, find_checkpoint, import_env_module
 from baselines.config import SAC_AGENTS
 
 __all__ = ["agent_folder", "load_learner", "make_learner", "read_run_config"]
@@ -61,14 +61,16 @@ def agent_folder(run: str | Path) -> Path | None:
 
 
 def read_run_config(run_folder: Path) -> dict[str, Any]:
-    """The ``config.json`` of a bench run folder; a ValueError names the folder when it does not exist or
-    holds no ``config.json``."""
+    """The ``config.json`` of a bench run folder, with the module its env needs imported
+    (``ai_agent.loop.import_env_module``), as every loader of a run needs it; a ValueError names the folder
+    when it does not exist or holds no ``config.json``."""
     if not run_folder.exists():
         raise ValueError(f"{run_folder} does not exist (expected a bench run folder: <bench>/<task>/<agent>/seed<k>)")
     config_path = run_folder / "config.json"
     if not config_path.exists():
         raise ValueError(f"{run_folder} is not a bench run folder (no config.json)")
     config: dict[str, Any] = json.loads(config_path.read_text())
+    import_env_module(str(config.get("task", "")), config.get(ENV_MODULE))
     return config
 
 

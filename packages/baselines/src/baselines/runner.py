@@ -36,8 +36,17 @@ from typing import Any
 from ai_agent.episodes import GIF_SEED_OFFSET
 from ai_agent.files import atomic_write_text, load_checkpoint
 from ai_agent.gif import render_fps, write_gif
+from ai_agent.loop import (
+    ENV_MODULE,
+    PUBLISHED,
+    RUN_STATE,
+    TIMING_FIELDS,
+    env_module,
+    find_checkpoint,
+    read_metrics,
+    run_loop,
+)
 from ai_agent.loop import METRIC_FIELDS as LOOP_FIELDS
-from ai_agent.loop import PUBLISHED, RUN_STATE, TIMING_FIELDS, find_checkpoint, read_metrics, run_loop
 from baselines.config import SAC_AGENTS, BenchConfig
 from baselines.learners import make_learner
 from tilted_envs.tilted_pushing import OBSERVATION_NAMES
@@ -196,6 +205,7 @@ def _run(job: Job, folder: Path) -> dict[str, Any]:
     learner = make_learner(job.task, job.agent, own_config, job.seed, episodes, job.device)
     resolved = {"task": job.task, "agent": job.agent, "seed": job.seed, "episodes": episodes, "bench": job.config}
     resolved["agent_config"] = own_config
+    resolved[ENV_MODULE] = env_module(job.task)  # so that python -m ai_agent eval needs no --import
     atomic_write_text(folder / "config.json", json.dumps(resolved, indent=2, sort_keys=True))
     grid = VisitationGrid(learner.env.unwrapped.layout.accessible_half_extents, config.grid)
     snapshots = {round(episodes * (k + 1) / config.snapshots) for k in range(config.snapshots)}
