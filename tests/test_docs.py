@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import runpy
 import shlex
@@ -221,3 +222,64 @@ def test_every_command_of_the_project_runs_as_printed_in_a_fresh_shell() -> None
         if words[0] != ".venv/bin/python":
             bare.append(f"{markdown.relative_to(ROOT)}: {line}")
     assert bare == [], "\n".join(bare)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The cheap commands also run, as printed: each program's --help, and each evaluation of a run the
+# repository holds (one episode instead of the printed number). A command that parses but fails when run
+# (an env that is not registered, a run folder that is not there) fails here.
+
+# The scripts under benchmarks/ are left out: they are measurements, and a --help of theirs may build what
+# they measure.
+HELP_COMMANDS = sorted(
+    {f".venv/bin/python -m {_words(line)[2]} --help" for _, line in COMMANDS if _words(line)[1:2] == ["-m"]}
+)
+"""``--help`` of every module the docs call with ``python -m``."""
+
+
+def _run_as_printed(words: list[str], timeout: float) -> subprocess.CompletedProcess[str]:
+    command = [sys.executable if words[0].endswith("python") else words[0], *words[1:]]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("line", HELP_COMMANDS)
+def test_every_program_the_docs_call_prints_its_help(line: str) -> None:
+    result = _run_as_printed(_words(line), timeout=120)
+    assert result.returncode == 0 and result.stdout.startswith("usage: "), result.stderr[-3000:]
+
+
+def evaluations(tmp: Path) -> list[tuple[str, list[str]]]:
+    """The docs' evaluation commands (``ai_agent eval``, ``baselines.evaluate``) of a run folder the
+    repository holds, once per program and run, as (the printed line, the words to run): with
+    ``--episodes 1`` and ``--record`` into ``tmp``; ``--human`` ones (a window) and runs of a reader's own
+    ``runs/`` are left out."""
+    found: dict[tuple[str, str], tuple[str, list[str]]] = {}
+    for _, line in COMMANDS:
+        words = _words(line)
+        program = words[2:4] if words[1:2] == ["-m"] else []
+        if program[:2] != ["ai_agent", "eval"] and program[:1] != ["baselines.evaluate"]:
+            continue
+        namespace = parse_command(line)
+        assert namespace is not None
+        run = str(namespace.checkpoint if program[0] == "ai_agent" else namespace.run)
+        if namespace.human or not (ROOT / run).exists() or (program[0], run) in found:
+            continue
+        argv = list(words)
+        for flag, value in (("--episodes", "1"), ("--record", str(tmp / f"{len(found)}.gif"))):
+            if flag in argv:
+                argv[argv.index(flag) + 1] = value
+            elif flag == "--episodes":
+                argv += [flag, value]
+        found[(program[0], run)] = (line, argv)
+    return list(found.values())
+
+
+def test_every_evaluation_the_docs_show_of_a_committed_run_runs_as_printed(tmp_path: Path) -> None:
+    selected = evaluations(tmp_path)
+    # The docs show both programs on the long bench's published agents (ai's and SAC's).
+    assert {words[2] for _, words in selected} == {"ai_agent", "baselines.evaluate"}
+    for line, words in selected:
+        result = _run_as_printed(words, timeout=300)
+        assert result.returncode == 0, f"`{line}` fails when run:\n{result.stderr[-3000:]}"
+        assert "over 1 episodes" in result.stdout, result.stdout
