@@ -116,3 +116,73 @@ def test_input_differences_reject_bad_entries_by_name(value: str, names: str) ->
     with pytest.raises(ValueError, match=names):
         config = apply_overrides(ModelConfig(), [f"input_differences={value}"])
         EnsembleDynamics(3, 1, config)
+
+
+def _zero_output(dynamics: object) -> None:
+    """Set every member's last layer to output zero (a network that predicts no change)."""
+    last = dynamics.transition.mean_head  # type: ignore[attr-defined]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.zero_()
+
+
+def test_relative_outputs_keep_a_follower_at_its_offset_while_its_leader_moves() -> None:
+    from ai_agent.config import ModelConfig
+    from ai_agent.models import EnsembleDynamics
+
+    # Column 0 follows column 1 at raw scale k = 0.5: a zero output for column 0 keeps raw_0 - 0.5 raw_1 fixed.
+    dynamics = EnsembleDynamics(3, 1, ModelConfig(relative_outputs=((0, 1, 0.5),)))
+    rng = np.random.default_rng(0)
+    obs = rng.normal([1.0, -2.0, 3.0], [0.5, 2.0, 4.0], size=(200, 3))
+    dynamics.update_normalizers(obs, rng.normal(size=(199, 1)), np.zeros(199))
+    _zero_output(dynamics)
+    with torch.no_grad():
+        dynamics.transition.mean_head.bias[..., 1] = 0.3  # column 1 moves by 0.3 normalized units
+    raw = torch.as_tensor(obs[:5], dtype=torch.float32)
+    mean, _ = dynamics.predict(dynamics.normalize_obs(raw).unsqueeze(0), torch.zeros(1, 5, 1))
+    nxt = mean * dynamics.obs_std + dynamics.obs_mean  # [E, 5, 3] raw
+    std = dynamics.obs_std
+    torch.testing.assert_close(nxt[..., 1] - raw[:, 1], (0.3 * std[1]).expand(nxt.shape[:2]), atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(nxt[..., 0] - 0.5 * nxt[..., 1], (raw[:, 0] - 0.5 * raw[:, 1]).expand(nxt.shape[:2]))
+    torch.testing.assert_close(nxt[..., 2], raw[:, 2].expand(nxt.shape[:2]))
+    # Without the option the same zero output keeps column 0 itself fixed instead.
+    plain = EnsembleDynamics(3, 1, ModelConfig())
+    plain.update_normalizers(obs, rng.normal(size=(199, 1)), np.zeros(199))
+    _zero_output(plain)
+    with torch.no_grad():
+        plain.transition.mean_head.bias[..., 1] = 0.3
+    mean, _ = plain.predict(plain.normalize_obs(raw).unsqueeze(0), torch.zeros(1, 5, 1))
+    torch.testing.assert_close(mean[..., 0], plain.normalize_obs(raw)[:, 0].expand(mean.shape[:2]))
+
+
+@pytest.mark.parametrize(
+    ("value", "names"),
+    [("[[0, 9]]", "outside the 3-D"), ("[[0, 1], [1, 2]]", "never as another"), ("[[0, 1], [0, 2]]", "appear once")],
+)
+def test_relative_outputs_reject_bad_entries_by_name(value: str, names: str) -> None:
+    from ai_agent.config import ModelConfig, apply_overrides
+    from ai_agent.models import EnsembleDynamics
+
+    with pytest.raises(ValueError, match=names):
+        EnsembleDynamics(3, 1, apply_overrides(ModelConfig(), [f"relative_outputs={value}"]))
+
+
+def test_standardized_deltas_scale_outputs_and_std_by_each_columns_step_std() -> None:
+    from ai_agent.config import ModelConfig
+    from ai_agent.models import EnsembleDynamics
+
+    dynamics = EnsembleDynamics(2, 1, ModelConfig(standardize_deltas=True, fixed_std=0.1))
+    rng = np.random.default_rng(1)
+    # Column 0 is a slow random walk, column 1 a fast one.
+    obs = np.cumsum(rng.normal(0.0, [0.01, 1.0], size=(500, 2)), axis=0)
+    dynamics.update_normalizers(obs, rng.normal(size=(499, 1)), np.zeros(499))
+    expected = np.diff(obs, axis=0).std(axis=0) / obs.std(axis=0)
+    np.testing.assert_allclose(dynamics.delta_scale.numpy(), expected, rtol=1e-4)
+    _zero_output(dynamics)
+    with torch.no_grad():
+        dynamics.transition.mean_head.bias[:] = 1.0
+    state = dynamics.normalize_obs(torch.as_tensor(obs[:3], dtype=torch.float32)).unsqueeze(0)
+    mean, std = dynamics.predict(state, torch.zeros(1, 3, 1))
+    torch.testing.assert_close(mean - state, dynamics.delta_scale.expand_as(mean))
+    torch.testing.assert_close(std, 0.1 * dynamics.delta_scale.expand_as(std))
+    assert "delta_norm" in dynamics.normalizer_names

@@ -201,3 +201,35 @@ def test_imagined_states_are_clipped_where_the_config_says(bounds: str) -> None:
     mean, std = d.obs_mean.numpy().astype(np.float64), d.obs_std.numpy().astype(np.float64)
     np.testing.assert_allclose(d.state_low.numpy(), (raw_low - mean) / std, rtol=1e-5)
     np.testing.assert_allclose(d.state_high.numpy(), (raw_high - mean) / std, rtol=1e-5)
+
+
+def test_mirror_windows_flip_the_named_columns_of_about_half_the_windows() -> None:
+    from ai_agent.training import mirror_windows
+
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(400, 5, 4))
+    actions = rng.normal(size=(400, 4, 2))
+    m_obs, m_act = mirror_windows(obs, actions, (0, 2), (1,), np.random.default_rng(1))
+    flipped = np.all(m_obs[:, :, 0] == -obs[:, :, 0], axis=1)
+    assert 150 < flipped.sum() < 250  # about half
+    # A flipped window has exactly the named columns negated; the others are untouched.
+    np.testing.assert_array_equal(m_obs[flipped][:, :, [0, 2]], -obs[flipped][:, :, [0, 2]])
+    np.testing.assert_array_equal(m_obs[:, :, [1, 3]], obs[:, :, [1, 3]])
+    np.testing.assert_array_equal(m_act[flipped][:, :, 1], -actions[flipped][:, :, 1])
+    np.testing.assert_array_equal(m_act[~flipped], actions[~flipped])
+    np.testing.assert_array_equal(m_act[:, :, 0], actions[:, :, 0])
+    np.testing.assert_array_equal(m_obs[~flipped], obs[~flipped])
+
+
+def test_mirror_columns_outside_the_spaces_are_named() -> None:
+    from ai_agent.config import ModelConfig, TrainingConfig
+    from ai_agent.models import EnsembleDynamics
+    from ai_agent.training import ModelFitter
+
+    dynamics = EnsembleDynamics(4, 2, ModelConfig())
+    with pytest.raises(ValueError, match=r"mirror_observations \[0, 7\] names columns \[7\] outside 0 \.\.\. 3"):
+        ModelFitter(dynamics, TrainingConfig(mirror_observations=(0, 7)))
+    with pytest.raises(ValueError, match=r"mirror_actions \[2\] names columns \[2\] outside 0 \.\.\. 1"):
+        ModelFitter(dynamics, TrainingConfig(mirror_observations=(0,), mirror_actions=(2,)))
+    with pytest.raises(ValueError, match=r"needs training\.mirror_observations"):
+        ModelFitter(dynamics, TrainingConfig(mirror_actions=(0,)))

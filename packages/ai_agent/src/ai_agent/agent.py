@@ -416,7 +416,7 @@ class Agent:
             "config": self.config.to_dict(),
             "dynamics": self.dynamics.state_dict(),
             "normalizers": plain_values(
-                {n: getattr(self.dynamics, n).state_dict() for n in ("obs_norm", "action_norm", "reward_norm")}
+                {n: getattr(self.dynamics, n).state_dict() for n in self.dynamics.normalizer_names}
             ),
             "buffer": self.buffer.state_dict() if training_state else self._replayed_episodes().state_dict(),
             "cache": cache,

@@ -63,6 +63,18 @@ class ModelConfig:
     differently scaled inputs; ``[[0, 6, 0.652], [1, 7, 0.698]]`` gives it that position directly (the ball's
     and the finger's observation scales are 0.23 / 0.15 m in x, 0.265 / 0.185 m in y). Empty: none (the
     original)."""
+    relative_outputs: tuple[tuple[float, ...], ...] = ()
+    """Columns the transition predicts in another column's frame, each ``[i, j, k]`` (k = 1 if left out): its
+    output for column i is the change of column i minus k times column j, and column j's output is j's own
+    change, so a state in which column i follows column j is a fixed point of a zero output. On the tilted
+    tasks ``[[0, 6, 0.652], [1, 7, 0.698], [2, 8, 0.75], [3, 9, 0.75]]`` predicts the ball's position and
+    velocity relative to the fingertip: a ball the finger carries (held or pushed) then keeps its offset
+    unless the network learns otherwise, instead of having to learn the same motion twice in two
+    differently scaled columns. Each i must differ from every j. Empty: none (the original)."""
+    standardize_deltas: bool = False
+    """Predict each state column's change in units of its own running std of one-step changes (and scale the
+    predictive std the same way), so that the loss weighs a slow column's errors as much as a fast one's;
+    off: changes in the observation normalizer's units (the original)."""
     imagined_state_bounds: Literal["seen", "space", "none"] = "seen"
     """Where imagined states are clipped (a safeguard against a diverging model): ``seen``, the range of every
     state observed so far (the agent then expects information only inside that range, so its frontier moves
@@ -89,6 +101,15 @@ class TrainingConfig:
     """Levels L of the multi-step loss (1 = plain one-step NLL)."""
     bootstrap: bool = False
     """Give every member its own bootstrap resample of the batch (the original: the same batch)."""
+    mirror_observations: tuple[int, ...] = ()
+    """A mirror symmetry of the task, as the observation columns whose sign it flips (with
+    ``mirror_actions``): each training window is mirrored with probability 1/2, so the model sees every
+    motion and its mirror image. On the tilted tasks (symmetric about the table's centre line x = 0)
+    ``[0, 2, 4, 5, 6, 8]``: the ball's and the finger's x and x-velocity, the finger's yaw and yaw rate.
+    Empty: no mirroring (the original)."""
+    mirror_actions: tuple[int, ...] = ()
+    """The action columns that ``mirror_observations``' symmetry flips (the tilted tasks: ``[0, 2]``, the finger's
+    x-velocity and yaw rate)."""
 
 
 @dataclass

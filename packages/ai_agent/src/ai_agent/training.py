@@ -20,7 +20,7 @@ from torch import Tensor
 from ai_agent.config import TrainingConfig
 from ai_agent.models.dynamics import EnsembleDynamics, gaussian_log_prob
 
-__all__ = ["Episode", "ModelFitter", "ReplayBuffer", "multi_step_loss"]
+__all__ = ["Episode", "ModelFitter", "ReplayBuffer", "mirror_windows", "multi_step_loss"]
 
 
 @dataclass
@@ -164,6 +164,26 @@ def multi_step_loss(
     return -total.mean()
 
 
+def mirror_windows(
+    obs: np.ndarray,
+    actions: np.ndarray,
+    obs_columns: tuple[int, ...],
+    action_columns: tuple[int, ...],
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Windows ``[B, W + 1, S]``, ``[B, W, A]`` with each one, with probability 1/2, mirrored: the sign of
+    ``obs_columns`` and ``action_columns`` flipped (a symmetry of the task)."""
+    flip = rng.random(obs.shape[0]) < 0.5
+    obs_sign = np.ones(obs.shape[-1], dtype=obs.dtype)
+    obs_sign[list(obs_columns)] = -1
+    action_sign = np.ones(actions.shape[-1], dtype=actions.dtype)
+    action_sign[list(action_columns)] = -1
+    obs, actions = obs.copy(), actions.copy()
+    obs[flip] *= obs_sign
+    actions[flip] *= action_sign
+    return obs, actions
+
+
 class ModelFitter:
     """Adam on the multi-step loss; every member on the same batch unless ``bootstrap``."""
 
@@ -173,6 +193,15 @@ class ModelFitter:
                 "training needs multi_step >= 1, window >= 1 and batch_episodes >= 1; got "
                 f"{config.multi_step}, {config.window}, {config.batch_episodes}"
             )
+        for key, columns, size in (
+            ("mirror_observations", config.mirror_observations, dynamics.obs_size),
+            ("mirror_actions", config.mirror_actions, dynamics.action_size),
+        ):
+            bad = [c for c in columns if not 0 <= c < size]
+            if bad:
+                raise ValueError(f"training.{key} {list(columns)} names columns {bad} outside 0 ... {size - 1}")
+        if config.mirror_actions and not config.mirror_observations:
+            raise ValueError("training.mirror_actions needs training.mirror_observations (the symmetry's state part)")
         self.dynamics, self.config = dynamics, config
         self.optimizer = torch.optim.Adam(dynamics.parameters(), lr=config.learning_rate)
 
@@ -187,6 +216,8 @@ class ModelFitter:
         losses = []
         for _ in range(steps):
             obs, act, rew, mask = buffer.sample_windows(c.batch_episodes, c.window, rng)
+            if c.mirror_observations:
+                obs, act = mirror_windows(obs, act, c.mirror_observations, c.mirror_actions, rng)
             obs_t = d.normalize_obs(torch.as_tensor(obs, dtype=torch.float32, device=device))
             act_t = d.normalize_action(torch.as_tensor(act, dtype=torch.float32, device=device))
             rew_t = d.normalize_reward(torch.as_tensor(rew, dtype=torch.float32, device=device).unsqueeze(-1))[..., 0]

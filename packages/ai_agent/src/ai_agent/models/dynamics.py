@@ -21,6 +21,9 @@ from ai_agent.models.normalizer import RunningNormalizer
 __all__ = ["EnsembleDynamics", "Rollout", "SharedRollout", "gaussian_log_prob"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
+DELTA_MIN_STD = 1e-3
+"""Floor (raw units) of the std of one-step changes with ``model.standardize_deltas``: a column that barely
+changes would otherwise get an unbounded output scale."""
 
 
 def gaussian_log_prob(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
@@ -75,6 +78,8 @@ class EnsembleDynamics(nn.Module):
     reward_mean: Tensor
     reward_std: Tensor
     state_low: Tensor
+    output_map: Tensor  # with model.relative_outputs only
+    delta_scale: Tensor  # with model.standardize_deltas only
     state_high: Tensor
 
     def __init__(self, obs_size: int, action_size: int, config: ModelConfig) -> None:
@@ -90,6 +95,19 @@ class EnsembleDynamics(nn.Module):
                     f"model.input_differences entry ({i}, {j}) names a column outside the {obs_size}-D observation"
                     f" (allowed: 0 ... {obs_size - 1})"
                 )
+        self.relative = parse_input_differences("model.relative_outputs", config.relative_outputs)
+        followers, leaders = {i for i, _, _ in self.relative}, {j for _, j, _ in self.relative}
+        for i, j, _ in self.relative:
+            if not (0 <= i < obs_size and 0 <= j < obs_size):
+                raise ValueError(
+                    f"model.relative_outputs entry ({i}, {j}) names a column outside the {obs_size}-D observation"
+                    f" (allowed: 0 ... {obs_size - 1})"
+                )
+        if followers & leaders or len(followers) < len(self.relative):
+            raise ValueError(
+                f"model.relative_outputs {config.relative_outputs!r}: each column i may appear once, and never"
+                " as another entry's j (a column cannot follow one that itself follows another)"
+            )
         inputs = obs_size + len(self.differences) + action_size
         self.transition = EnsembleMLP(
             config.members, inputs, obs_size, config.dynamics_hidden, config.activation,
@@ -107,6 +125,12 @@ class EnsembleDynamics(nn.Module):
         for name, size in (("obs", obs_size), ("action", action_size), ("reward", 1)):
             self.register_buffer(f"{name}_mean", torch.zeros(size))
             self.register_buffer(f"{name}_std", torch.ones(size))
+        # Registered only when used, so that checkpoints of models without them load unchanged.
+        if self.relative:
+            self.register_buffer("output_map", torch.eye(obs_size))
+        if config.standardize_deltas:
+            self.delta_norm = RunningNormalizer(obs_size, DELTA_MIN_STD)
+            self.register_buffer("delta_scale", torch.ones(obs_size))
         self.register_buffer("state_low", torch.full((obs_size,), -torch.inf))
         self.register_buffer("state_high", torch.full((obs_size,), torch.inf))
         self.space_bounds: tuple[np.ndarray, np.ndarray] | None = None
@@ -123,9 +147,17 @@ class EnsembleDynamics(nn.Module):
         self.config.fixed_std = self.transition.fixed_std = self.reward.fixed_std = float(std)
 
     # ------------------------------------------------------------------ normalization
+    @property
+    def normalizer_names(self) -> tuple[str, ...]:
+        """The attributes holding running normalizers, which a checkpoint saves."""
+        names = ("obs_norm", "action_norm", "reward_norm")
+        return (*names, "delta_norm") if self.config.standardize_deltas else names
+
     def update_normalizers(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray) -> None:
         """Fold one episode's raw data into the statistics and refresh the tensors and state bounds."""
         self.obs_norm.update(obs)
+        if self.config.standardize_deltas and len(obs) > 1:
+            self.delta_norm.update(self._output_frame(np.diff(np.asarray(obs, dtype=np.float64), axis=0)))
         self.action_norm.update(actions)
         self.reward_norm.update(np.asarray(rewards).reshape(-1, 1))
         self.refresh_normalizers()
@@ -136,6 +168,16 @@ class EnsembleDynamics(nn.Module):
             mean = norm.mean if norm.count else np.zeros(norm.size)
             getattr(self, f"{name}_mean").copy_(torch.as_tensor(mean, dtype=torch.float32, device=device))
             getattr(self, f"{name}_std").copy_(torch.as_tensor(norm.std, dtype=torch.float32, device=device))
+        if self.relative:
+            # delta_state = output @ output_map: column i's change is its output plus c times column j's, with
+            # c = k * std_j / std_i turning "k times raw column j" into column i's normalized units.
+            m = np.eye(self.obs_size)
+            for i, j, k in self.relative:
+                m[j, i] = k * self.obs_norm.std[j] / self.obs_norm.std[i]
+            self.output_map.copy_(torch.as_tensor(m, dtype=torch.float32, device=device))
+        if self.config.standardize_deltas:
+            scale = self.delta_norm.std / self.obs_norm.std if self.delta_norm.count else np.ones(self.obs_size)
+            self.delta_scale.copy_(torch.as_tensor(scale, dtype=torch.float32, device=device))
         bounds = self.config.imagined_state_bounds
         raw: tuple[np.ndarray, np.ndarray] | None = None
         if bounds == "seen" and self.obs_norm.count:
@@ -148,6 +190,13 @@ class EnsembleDynamics(nn.Module):
             high = (raw[1] - mean) / self.obs_norm.std
             self.state_low.copy_(torch.as_tensor(low, dtype=torch.float32, device=device))
             self.state_high.copy_(torch.as_tensor(high, dtype=torch.float32, device=device))
+
+    def _output_frame(self, raw_delta: np.ndarray) -> np.ndarray:
+        """Raw one-step changes ``[T, S]`` in the frame the transition predicts (``model.relative_outputs``)."""
+        out = raw_delta.copy()
+        for i, j, k in self.relative:
+            out[:, i] = raw_delta[:, i] - k * raw_delta[:, j]
+        return out
 
     def normalize_obs(self, obs: Tensor) -> Tensor:
         return (obs - self.obs_mean) / self.obs_std
@@ -176,6 +225,12 @@ class EnsembleDynamics(nn.Module):
     def predict(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         """Next-state mean and std: ``[E or 1, B, S]`` and ``[E or 1, B, A]`` -> ``[E, B, S]`` each."""
         delta, std = self.transition(_cat_members(self.features(state), action))
+        if self.config.standardize_deltas:
+            delta, std = delta * self.delta_scale, std * self.delta_scale
+        if self.relative:
+            # The std stays per observation column (not propagated through the map), so that a fixed std
+            # means the same in every column with the option on or off.
+            delta = delta @ self.output_map
         return state + delta, std
 
     def predict_reward(self, next_state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:

@@ -1,0 +1,422 @@
+"""Offline model bench: how well a dynamics-model variant, fitted on a fixed buffer, imagines the ball.
+
+    python benchmarks/model_bench.py [--variant NAME ...] [--dataset NAME ...] [--steps 3000]
+                                     [--out runs/model-bench] [--threads 1]
+
+Datasets are replay buffers of committed runs, read from the commits that still hold their checkpoints
+(``git show COMMIT:PATH``, cached under ``OUT/data``): ``v1-found`` (TiltedPushing-v1 ``ai`` seed 0 at 300
+episodes, a seed that went on to reach the target), ``v1-not`` (seed 1 at 300, one that never did) and
+``maze`` (TiltedPushingMaze-v1 ``ai`` seed 0 at 1,000 episodes). The last 10 % of each buffer's episodes
+are held out; a variant fits a fresh model on the rest for ``--steps`` gradient steps (its own settings,
+the run's otherwise), with the normalizers fed the fitting episodes only. The variant ``checkpoint`` is the
+run's own model as it was fitted online (150 steps after every episode), scored on the same held-out
+episodes (it saw them in the run's last tenth, so its row flatters it a little).
+
+Per variant and dataset it reports
+
+- **open loop**: the median (over starts and members) distance between each member's imagined ball and
+  the real one after 1, 3, 5, 10 and 20 steps, imagined along the held-out episodes' real actions from
+  every start, split by where the ball starts: on the finger's face (|dx| < 2 cm, 1.5 < dy < 3.5 cm of
+  the fingertip), within the finger's reach otherwise (ball y >= -0.20 m), out of reach;
+- **scripted**: from five starts of the start row, *hold* (action 0) and *push* (full speed up) for
+  the 20-step horizon, in the env and in each member's imagination: the median error after 10 steps,
+  the median member's end y against the real one, and how many members' end y (median over starts) is
+  at least +0.15 m under *push*;
+- **holes** (the Maze): of the held-out episodes whose ball falls into a hole, from starts 3 and 5 steps
+  before the fall, the fraction of members whose imagined ball enters that hole by the step after the
+  fall; and, from every start of every held-out episode, the fraction of members that put the ball
+  into a hole within 10 steps when the real ball falls into none;
+- the fitting's seconds per gradient step and its final loss.
+
+A variant is a list of ``--set``-style overrides of the agent's config plus the bench's own keys
+(``VARIANTS`` below; ``--variant 'name:key=value,key=value'`` adds one on the command line). Writes
+``OUT/<dataset>/<variant>.json`` and the fitted agent beside it as ``<variant>.pt`` (a finished variant is
+not refitted: delete the JSON to refit) and prints
+a Markdown table; ``--table`` prints the table of what exists without fitting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import tilted_envs  # noqa: F401  (registers the tasks)
+from ai_agent import Agent
+from ai_agent.config import apply_overrides
+from ai_agent.training import Episode, ModelFitter, ReplayBuffer
+
+REPO = Path(__file__).resolve().parents[1]
+
+DATASETS: dict[str, tuple[str, str, str]] = {
+    "v1-found": ("08bfd30", "results/long-v1/TiltedPushing-v1/ai/seed0/checkpoint/agent.pt", "TiltedPushing-v1"),
+    "v1-not": ("08bfd30", "results/long-v1/TiltedPushing-v1/ai/seed1/checkpoint/agent.pt", "TiltedPushing-v1"),
+    "maze": ("2857ac5", "results/long-maze/TiltedPushingMaze-v1/ai/seed0/checkpoint/agent.pt", "TiltedPushingMaze-v1"),
+}
+"""name: (commit, path of a checkpoint agent.pt with its buffer, env id)."""
+
+# The ball's position and velocity relative to the fingertip: observation scales 0.23 / 0.15 m (x),
+# 0.265 / 0.185 m (y), 0.2 / 0.15 m/s (velocities), so column j times k is the finger in the ball's units.
+_RELATIVE = "[[0,6,0.6522],[1,7,0.6981],[2,8,0.75],[3,9,0.75]]"
+_RELATIVE_POSITION = "[[0,6,0.6522],[1,7,0.6981]]"
+
+VARIANTS: dict[str, list[str]] = {
+    "checkpoint": [],
+    "long": [],
+    "a-authors-budget": ["training.batch_episodes=32", "training.multi_step=20"],
+    "b-finger-frame": [f"model.input_differences={_RELATIVE}", f"model.relative_outputs={_RELATIVE}"],
+    "b-inputs-only": [f"model.input_differences={_RELATIVE}"],
+    "c-balanced": ["bench.balanced_share=0.5"],
+    "d-standardized": ["model.standardize_deltas=true"],
+    "e-3x256": ["model.dynamics_hidden=[256,256,256]"],
+}
+"""Variant name: overrides of the run's agent config (``bench.*`` keys are the bench's own)."""
+
+BENCH_KEYS = {"bench.balanced_share": 0.0, "bench.steps_factor": 1.0, "bench.mirror": 0.0}
+"""The bench's own variant keys and their defaults: the share of each batch's windows that start with the
+ball on the face or within reach (0: uniform, as the agent samples), a factor on ``--steps``, and (1) adding
+each fitting episode's mirror image across the table's centre line (x -> -x: the tasks are symmetric)."""
+
+MIRROR_OBS = {10: (0, 2, 4, 5, 6, 8), 8: (0, 2, 4, 6)}
+"""Observation columns whose sign flips under x -> -x (ball and finger x and vx, the finger's yaw and rate)."""
+MIRROR_ACTION = {3: (0, 2), 2: (0,)}
+
+
+def mirrored(e: Episode) -> Episode:
+    obs, act = e.observations.copy(), e.actions.copy()
+    obs[:, list(MIRROR_OBS[obs.shape[1]])] *= -1
+    act[:, list(MIRROR_ACTION[act.shape[1]])] *= -1
+    return Episode(obs, act, e.rewards.copy())
+
+
+STEPS = (1, 3, 5, 10, 20)
+FACE_DX, FACE_DY = 0.02, (0.015, 0.035)
+REACH_Y = -0.20
+STARTS_X = (-0.1, -0.05, 0.0, 0.05, 0.1)
+START_Y, FINGER_OFFSET = -0.15, 0.03
+CATEGORIES = ("face", "reach", "out")
+
+
+# ---------------------------------------------------------------------------------------------- data
+def load_dataset(name: str, out: Path) -> tuple[Agent, str]:
+    commit, path, env_id = DATASETS[name]
+    cached = out / "data" / f"{name}.pt"
+    if not cached.exists():
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        blob = subprocess.run(["git", "show", f"{commit}:{path}"], cwd=REPO, capture_output=True, check=True).stdout
+        cached.write_bytes(blob)
+    return Agent.load(cached), env_id
+
+
+class Geometry:
+    """Ball and fingertip positions (m) from raw observations of a tilted task."""
+
+    def __init__(self, env: gym.Env, obs_size: int) -> None:
+        self.half = np.array(env.unwrapped.layout.accessible_half_extents)
+        self.finger = np.array(env.unwrapped.finger_limits)
+        self.finger_cols = [6, 7] if obs_size == 10 else [4, 5]
+        self.layout = env.unwrapped.layout
+
+    def ball(self, obs: np.ndarray) -> np.ndarray:
+        return obs[..., :2] * self.half
+
+    def category(self, obs: np.ndarray) -> np.ndarray:
+        """0 on the face, 1 within reach, 2 out of reach, per observation row."""
+        d = self.ball(obs) - obs[..., self.finger_cols] * self.finger
+        face = (np.abs(d[..., 0]) < FACE_DX) & (d[..., 1] > FACE_DY[0]) & (d[..., 1] < FACE_DY[1])
+        out = self.ball(obs)[..., 1] < REACH_Y
+        return np.where(face, 0, np.where(out, 2, 1))
+
+    def hole(self, ball: np.ndarray) -> np.ndarray:
+        """Hole index (-1: none) of each ball position ``[..., 2]`` (m)."""
+        flat = ball.reshape(-1, 2)
+        return np.array([self.layout.hole_index(float(x), float(y)) for x, y in flat]).reshape(ball.shape[:-1])
+
+
+def balanced_buffer(episodes: list[Episode], geometry: Geometry, share: float) -> ReplayBuffer:
+    """A buffer whose windows start on the face or within reach in ``share`` of each batch."""
+
+    class Balanced(ReplayBuffer):
+        def sample_windows(self, batch: int, window: int, rng: np.random.Generator) -> Any:
+            near = round(share * batch)
+            picks = [(k, int(rng.choice(starts_near[k]))) for k in rng.choice(has_near, size=near)]
+            picks += [(int(k), int(rng.integers(0, len(self.episodes[k].actions)))) for k in
+                      rng.choice(len(self.episodes), size=batch - near)]  # fmt: skip
+            obs, act, rew, mask = [], [], [], []
+            for k, start in picks:
+                e = self.episodes[k]
+                o, a, r = e.observations[start : start + window + 1], e.actions[start : start + window], e.rewards[
+                    start : start + window]  # fmt: skip
+                real = len(a)
+                if real < window:
+                    o = np.concatenate([o, np.repeat(o[-1:], window - real, axis=0)])
+                    a = np.concatenate([a, np.zeros((window - real, a.shape[1]), dtype=a.dtype)])
+                    r = np.concatenate([r, np.zeros(window - real, dtype=r.dtype)])
+                obs.append(o)
+                act.append(a)
+                rew.append(r)
+                mask.append(np.arange(window) < real)
+            valid = np.stack(mask)
+            return np.stack(obs), np.stack(act), np.stack(rew), None if valid.all() else valid.astype(np.float32)
+
+    buffer = Balanced()
+    buffer.episodes = episodes
+    starts_near = {k: np.nonzero(geometry.category(e.observations[:-1]) < 2)[0] for k, e in enumerate(episodes)}
+    has_near = np.array([k for k, s in starts_near.items() if len(s)])
+    return buffer
+
+
+# ---------------------------------------------------------------------------------------------- fitting
+def fit_variant(base: Agent, overrides: list[str], steps: int, train: list[Episode], geometry: Geometry) -> tuple[
+        Agent, dict[str, float]]:  # fmt: skip
+    bench = dict(BENCH_KEYS)
+    agent_overrides = []
+    for item in overrides:
+        key, value = item.split("=", 1)
+        if key.startswith("bench."):
+            if key not in bench:
+                raise ValueError(f"unknown bench key {key!r}; allowed: {sorted(bench)}")
+            bench[key] = float(value)
+        else:
+            agent_overrides.append(item)
+    config = apply_overrides(copy.deepcopy(base.config), agent_overrides)
+    steps = int(steps * bench["bench.steps_factor"])
+    config.training = dataclasses.replace(config.training, max_steps=steps, steps_per_stored_episode=steps)
+    agent = Agent(base.observation_space, base.action_space, config)
+    if bench["bench.mirror"]:  # every episode and its mirror image (the agent's option mirrors half the windows)
+        train = train + [mirrored(e) for e in train]
+    for e in train:
+        agent.dynamics.update_normalizers(e.observations, e.actions, e.rewards)
+    if bench["bench.balanced_share"] > 0:
+        buffer = balanced_buffer(train, geometry, bench["bench.balanced_share"])
+    else:
+        buffer = ReplayBuffer()
+        buffer.episodes = list(train)
+    start = time.perf_counter()
+    fit = ModelFitter(agent.dynamics, config.training).fit(
+        buffer, np.random.default_rng(0), torch.Generator().manual_seed(0)
+    )
+    seconds = time.perf_counter() - start
+    return agent, {"fit_s": seconds, "step_ms": 1000 * seconds / max(steps, 1), "loss": fit["model_loss"],
+                   "steps": float(steps)}  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------- scoring
+@torch.no_grad()
+def member_rollouts(agent: Agent, starts: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Each member's mean open-loop prediction: raw starts ``[B, S]``, env actions ``[B, H, A]`` -> raw
+    states ``[E, B, H + 1, S]`` (clipped like the imagined states)."""
+    d = agent.dynamics
+    s = d.normalize_obs(torch.as_tensor(starts, dtype=torch.float32)).unsqueeze(0).expand(d.members, -1, -1)
+    a = d.normalize_action(torch.as_tensor(actions, dtype=torch.float32))
+    states = [s]
+    for t in range(a.shape[1]):
+        s = d.clip_state(d.predict(s, a[:, t].unsqueeze(0))[0])
+        states.append(s)
+    return (torch.stack(states, dim=2) * d.obs_std + d.obs_mean).numpy()
+
+
+def open_loop(agent: Agent, held_out: list[Episode], geometry: Geometry) -> dict[str, Any]:
+    """Ball errors (m) after each of ``STEPS`` along the held-out episodes' real actions, by start category."""
+    horizon = max(STEPS)
+    errors: dict[str, dict[int, list[np.ndarray]]] = {c: {k: [] for k in STEPS} for c in CATEGORIES}
+    counts = dict.fromkeys(CATEGORIES, 0)
+    for e in held_out:
+        t_len = len(e.actions)
+        starts = np.arange(t_len)
+        acts = np.zeros((t_len, horizon, e.actions.shape[1]), dtype=np.float32)
+        for t in starts:
+            chunk = e.actions[t : t + horizon]
+            acts[t, : len(chunk)] = chunk
+        imagined = geometry.ball(member_rollouts(agent, e.observations[:-1], acts))  # [E, T, H + 1, 2]
+        category = geometry.category(e.observations[:-1])
+        real = geometry.ball(e.observations)
+        for t in starts:
+            c = CATEGORIES[category[t]]
+            counts[c] += 1
+            for k in STEPS:
+                if t + k <= t_len:
+                    errors[c][k].append(np.linalg.norm(imagined[:, t, k] - real[t + k], axis=-1))
+    out: dict[str, Any] = {"starts": counts}
+    for c in CATEGORIES:
+        out[c] = [float(np.median(np.concatenate(errors[c][k]))) if errors[c][k] else float("nan") for k in STEPS]
+    return out
+
+
+def scripted(agent: Agent, env: gym.Env, geometry: Geometry) -> dict[str, Any]:
+    """Hold and push from the start row: error after 10 steps, end y (median member / real), members whose
+    end y reaches +0.15 m."""
+    horizon = agent.config.planner.horizon
+    out: dict[str, Any] = {}
+    for name, push in (("hold", 0.0), ("push", 1.0)):
+        action = np.zeros(agent.action_size, dtype=np.float32)
+        action[1] = push
+        errors, imagined_end, real_end = [], [], []
+        for x in STARTS_X:
+            options = {"ball_position": (x, START_Y), "finger_position": (x, START_Y - FINGER_OFFSET)}
+            obs, _ = env.reset(seed=1, options=options)
+            real = np.array([env.step(action)[4]["ball_position"][:2] for _ in range(horizon)])  # [H, 2]
+            plan = np.tile(action, (1, horizon, 1))
+            imagined = geometry.ball(member_rollouts(agent, obs[None], plan))[:, 0, 1:]  # [E, H, 2]
+            errors.append(np.linalg.norm(imagined[:, 9] - real[9], axis=-1))
+            imagined_end.append(imagined[:, -1, 1])
+            real_end.append(real[-1, 1])
+        member_end = np.median(np.stack(imagined_end), axis=0)  # [E]: each member's median over starts
+        out[name] = {
+            "error_10": float(np.median(np.concatenate(errors))),
+            "end_y": float(np.median(member_end)),
+            "real_end_y": float(np.median(real_end)),
+            "members_high": int(np.sum(member_end >= 0.15)),
+        }
+    return out
+
+
+def holes(agent: Agent, held_out: list[Episode], geometry: Geometry) -> dict[str, Any]:
+    """Does the imagined ball fall where the real one does, and not where it does not."""
+    hits: dict[int, list[float]] = {3: [], 5: []}
+    false_alarm = []
+    for e in held_out:
+        real_hole = geometry.hole(geometry.ball(e.observations))  # [T + 1]
+        fallen = np.nonzero(real_hole >= 0)[0]
+        if len(fallen):
+            fall, hole = int(fallen[0]), int(real_hole[fallen[0]])
+            for lead in hits:
+                start = fall - lead
+                if start < 0:
+                    continue
+                steps = min(lead + 1, len(e.actions) - start)
+                imagined = member_rollouts(agent, e.observations[start][None], e.actions[None, start : start + steps])
+                entered = geometry.hole(geometry.ball(imagined[:, 0, 1:])) == hole  # [E, steps]
+                hits[lead].append(float(np.mean(entered.any(axis=1))))
+        # False alarms: starts from which the real ball falls into no hole within 10 steps.
+        t_len = len(e.actions)
+        for start in range(0, t_len - 10 + 1, 2):
+            if (real_hole[start : start + 11] >= 0).any():
+                continue
+            imagined = member_rollouts(agent, e.observations[start][None], e.actions[None, start : start + 10])
+            false_alarm.append(float(np.mean((geometry.hole(geometry.ball(imagined[:, 0, 1:])) >= 0).any(axis=1))))
+    return {
+        "falls": len(hits[3]),
+        "hit_3": float(np.mean(hits[3])) if hits[3] else float("nan"),
+        "hit_5": float(np.mean(hits[5])) if hits[5] else float("nan"),
+        "false_alarm": float(np.mean(false_alarm)) if false_alarm else float("nan"),
+    }
+
+
+def score(agent: Agent, held_out: list[Episode], env: gym.Env, geometry: Geometry, maze: bool) -> dict[str, Any]:
+    out = {"open_loop": open_loop(agent, held_out, geometry), "scripted": scripted(agent, env, geometry)}
+    if maze:
+        out["holes"] = holes(agent, held_out, geometry)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- table
+def table(results: dict[str, dict[str, dict[str, Any]]]) -> str:
+    lines = [
+        "| dataset | variant | face 1/3/5/10/20 (cm) | reach 1/3/5/10/20 (cm) | out 5/20 (cm) | hold 10-step err,"
+        " end y (real) | push 10-step err, end y (real), members >= +0.15 | holes hit 3/5, false | ms/step |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for dataset, variants in results.items():
+        for name, r in variants.items():
+            ol, sc = r["open_loop"], r["scripted"]
+            cm = lambda xs: " / ".join(f"{100 * x:.1f}" for x in xs)  # noqa: E731
+            h, p = sc["hold"], sc["push"]
+            hole = r.get("holes")
+            hole_cell = f"{hole['hit_3']:.2f} / {hole['hit_5']:.2f}, {hole['false_alarm']:.2f}" if hole else ""
+            step = f"{r['fit']['step_ms']:.1f}" if "fit" in r else ""
+            lines.append(
+                f"| {dataset} | {name} | {cm(ol['face'])} | {cm(ol['reach'])} | {cm([ol['out'][2], ol['out'][4]])} |"
+                f" {100 * h['error_10']:.1f} cm, {h['end_y']:+.3f} ({h['real_end_y']:+.3f}) |"
+                f" {100 * p['error_10']:.1f} cm, {p['end_y']:+.3f} ({p['real_end_y']:+.3f}), {p['members_high']} |"
+                f" {hole_cell} | {step} |"
+            )
+    return "\n".join(lines)
+
+
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    if text in VARIANTS:
+        return text, VARIANTS[text]
+    if ":" not in text:
+        raise SystemExit(f"unknown variant {text!r}; known: {', '.join(VARIANTS)}, or 'name:key=value,...'")
+    name, spec = text.split(":", 1)
+    return name, [s for s in _split_top(spec) if s]
+
+
+def _split_top(spec: str) -> list[str]:
+    """Split ``spec`` at the commas outside brackets."""
+    parts, depth, current = [], 0, ""
+    for ch in spec:
+        depth += int(ch in "[(") - int(ch in "])")
+        if ch == "," and depth == 0:
+            parts.append(current)
+            current = ""
+        else:
+            current += ch
+    return [*parts, current]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--variant", action="append", default=None, help="a name of VARIANTS or 'name:k=v,...'")
+    parser.add_argument("--dataset", action="append", default=None, choices=list(DATASETS))
+    parser.add_argument("--steps", type=int, default=3000, help="gradient steps of each fresh fit")
+    parser.add_argument("--holdout", type=float, default=0.1, help="share of the last episodes held out")
+    parser.add_argument("--out", type=Path, default=REPO / "runs" / "model-bench")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--table", action="store_true", help="print the table of what exists, fit nothing")
+    args = parser.parse_args()
+    if args.steps < 1:
+        parser.error(f"--steps must be >= 1, got {args.steps}")
+    if not 0 < args.holdout < 1:
+        parser.error(f"--holdout must lie in (0, 1), got {args.holdout}")
+    torch.set_num_threads(args.threads)
+    variants = [parse_variant(v) for v in (args.variant or ["checkpoint", "long"])]
+    datasets = args.dataset or list(DATASETS)
+    results: dict[str, dict[str, dict[str, Any]]] = {}
+    for dataset in datasets:
+        results[dataset] = {}
+        folder = args.out / dataset
+        if args.table:
+            for f in sorted(folder.glob("*.json")):
+                results[dataset][f.stem] = json.loads(f.read_text())
+            continue
+        base, env_id = load_dataset(dataset, args.out)
+        env = gym.make(env_id)
+        geometry = Geometry(env, base.obs_size)
+        cut = round(len(base.buffer) * (1 - args.holdout))
+        train, held_out = base.buffer.episodes[:cut], base.buffer.episodes[cut:]
+        for name, overrides in variants:
+            path = folder / f"{name}.json"
+            if path.exists():
+                results[dataset][name] = json.loads(path.read_text())
+                continue
+            if name == "checkpoint":
+                agent, fit = base, None
+            else:
+                agent, fit = fit_variant(base, overrides, args.steps, train, geometry)
+            r = score(agent, held_out, env, geometry, maze="Maze" in env_id)
+            r["overrides"] = overrides
+            folder.mkdir(parents=True, exist_ok=True)
+            if fit is not None:
+                r["fit"] = fit
+                agent.save(folder / f"{name}.pt")  # the fitted model, for a closer look
+            path.write_text(json.dumps(r, indent=1))
+            results[dataset][name] = r
+            print(f"{dataset} {name}: done" + (f" ({fit['fit_s']:.0f} s fitting)" if fit else ""), file=sys.stderr,
+                  flush=True)  # fmt: skip
+    print(table(results))
+
+
+if __name__ == "__main__":
+    main()
