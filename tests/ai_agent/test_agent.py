@@ -157,7 +157,11 @@ def test_bad_spaces_and_configs_get_clear_errors() -> None:
     box = gym.spaces.Box(-1.0, 1.0, (2,))
     with pytest.raises(TypeError, match=r"action_space must be a gymnasium\.spaces\.Box, got Discrete"):
         Agent(box, gym.spaces.Discrete(3))
-    config = make_config("paper", ["model.members=1"])
+    with pytest.raises(ValueError, match=r"at least 2 members, got model\.members=1"):
+        make_config("paper", ["model.members=1"])
+    # A config changed after it was made (no __post_init__ then) is checked again by the Agent.
+    config = make_config("paper")
+    config.model.members = 1
     with pytest.raises(ValueError, match=r"at least 2 members, got model\.members=1"):
         Agent(box, box, config)
     with pytest.raises(ValueError, match=r"unknown config key 'planner\.itrations'"):
@@ -192,6 +196,10 @@ def test_cli_errors_for_bad_envs_and_settings_are_one_line_and_leave_no_folder(t
         (["--env", "CartPole-v1"], "action_space must be a gymnasium.spaces.Box, got Discrete"),
         (["--env", "Pendulum-v1", "--set", "planner.horizon=0"], "planner needs horizon >= 1"),
         (["--env", "Pendulum-v1", "--set", "model.members=1"], "at least 2 members, got model.members=1"),
+        (
+            ["--env", "Pendulum-v1", "--set", "model.fixed_std=-1"],
+            "model.fixed_std must be > 0 or null (learned), got -1",
+        ),
         (["--env", "TiltedPushing-v0"], "register with --import tilted_envs"),
     ]
     for k, (extra, message) in enumerate(cases):

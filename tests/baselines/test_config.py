@@ -72,12 +72,27 @@ def test_config_round_trips_through_a_dict() -> None:
         ("smoke", ["sac_her.goal_selection_strategy=past"], "must be one of future, final, episode, got 'past'"),
         ("smoke", ["sac_her.n_sampled_goal=0"], "sac_her.n_sampled_goal must be >= 1, got 0"),
         ("smoke", ["sac_her.batch_size=0"], "sac_her.batch_size must be >= 1, got 0"),
+        ("smoke", ["agent.model.fixed_std=-1"], "ai agent's settings (--set agent.KEY=VALUE): model.fixed_std must be"),
+        ("smoke", ["agent.training.multi_step=0"], "training needs multi_step >= 1"),
+        ("smoke", ["agent.planner.horizon=0"], "planner needs horizon >= 1"),
     ],
 )
 def test_bad_settings_name_the_value(preset: str, overrides: list[str], message: str) -> None:
     with pytest.raises(ValueError) as info:
         make_bench_config(preset, overrides)
     assert message in str(info.value)
+
+
+def test_each_mpc_agent_s_config_is_checked_as_its_jobs_get_it() -> None:
+    # One member leaves no information gain: the ai agent refuses it, the non-intrinsic agent needs none.
+    with pytest.raises(ValueError, match=r"the ai agent's settings .*at least 2 members, got model\.members=1"):
+        make_bench_config("smoke", ["agent.model.members=1"])
+    config = make_bench_config("smoke", ["agent.model.members=1"], agents=("non-intrinsic", "sac"))
+    assert agent_config(config, "non-intrinsic", 0).model.members == 1
+    # A config changed after it was made is checked again (the command line validates before any job).
+    config.agents = ("ai",)
+    with pytest.raises(ValueError, match="at least 2 members"):
+        config.validate()
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -95,6 +110,10 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
         (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, default, long, long-nested-mc, paper"),
         (["--set", "sac.gamma=high"], "sac.gamma must be a number, got 'high'"),
         (["--seeds", "0"], "seeds must be >= 1, got 0"),
+        # Checked as each MPC job's agent config, before the SAC jobs could start.
+        (["--set", "agent.model.fixed_std=-1"], "model.fixed_std must be > 0 or null (learned), got -1.0"),
+        # The ai agent needs two members, the non-intrinsic one does not: each job's own config is checked.
+        (["--agents", "ai", "--set", "agent.model.members=1"], "ai agent's settings (--set agent.KEY=VALUE): the"),
         (["--workers", "0"], "--workers must be >= 1, got 0"),
     ],
 )

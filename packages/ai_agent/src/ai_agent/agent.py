@@ -54,10 +54,7 @@ class Agent:
             raise ValueError(f"action_space must have finite bounds, got low={act_space.low}, high={act_space.high}")
         self.config = make_config(config) if isinstance(config, str) else config
         c = self.config
-        if c.random_episodes < 0:
-            raise ValueError(f"random_episodes must be >= 0, got {c.random_episodes}")
-        if c.device not in ("cpu", "cuda") and not c.device.startswith("cuda:"):
-            raise ValueError(f"device must be 'cpu' or 'cuda', got {c.device!r}")
+        c.validate()  # a config changed after it was made (its fields are checked at construction)
         if c.device.startswith("cuda") and not torch.cuda.is_available():
             raise ValueError(f"device={c.device!r} was asked for but no CUDA device is available")
         self.observation_space, self.action_space = obs_space, act_space

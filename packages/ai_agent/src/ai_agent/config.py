@@ -16,6 +16,7 @@ from typing import Any, Literal, TypeVar
 
 __all__ = [
     "ANY_VALUE",
+    "NESTED_ESTIMATORS",
     "PRESETS",
     "AgentConfig",
     "ModelConfig",
@@ -30,6 +31,10 @@ __all__ = [
     "flatten",
     "make_config",
 ]
+
+
+NESTED_ESTIMATORS = ("mutual_information", "lautum")
+"""The information-gain estimators that are nested Monte Carlo over the members' own trajectories."""
 
 
 @dataclass
@@ -82,6 +87,49 @@ class ModelConfig:
     ``space``, the observation space's finite bounds (what the original did: its observed range starts at
     the space's bounds, which the tilted tasks' observations stay within); ``none``, nowhere."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting (``model.KEY``) and its value. The columns named by
+        ``input_differences`` and ``relative_outputs`` are checked against the observation's size by
+        :class:`~ai_agent.models.EnsembleDynamics`, which knows it."""
+        import torch.nn.functional as F
+
+        _check_literals(self, "model")
+        _require(self.members >= 1, f"model.members must be >= 1, got {self.members}")
+        _require(
+            all(h >= 1 for h in self.dynamics_hidden),
+            f"model.dynamics_hidden must be widths >= 1, got {self.dynamics_hidden}",
+        )
+        _require(
+            all(h >= 1 for h in self.reward_hidden),
+            f"model.reward_hidden must be widths >= 1, got {self.reward_hidden}",
+        )
+        _require(
+            hasattr(F, self.activation),
+            f"model.activation {self.activation!r} is not a function of torch.nn.functional",
+        )
+        _require(
+            self.fixed_std is None or self.fixed_std > 0,
+            f"model.fixed_std must be > 0 or null (learned), got {self.fixed_std!r}",
+        )
+        _require(
+            self.fixed_std is not None or 0 < self.min_std < self.max_std,
+            "a learned std (model.fixed_std=null) needs 0 < model.min_std < model.max_std, got "
+            f"{self.min_std!r}, {self.max_std!r}",
+        )
+        for name in ("obs_min_std", "action_min_std", "reward_min_std"):
+            _require(getattr(self, name) > 0, f"model.{name} must be > 0, got {getattr(self, name)!r}")
+        parse_input_differences("model.input_differences", self.input_differences)
+        relative = parse_input_differences("model.relative_outputs", self.relative_outputs)
+        followers, leaders = {i for i, _, _ in relative}, {j for _, j, _ in relative}
+        _require(
+            not followers & leaders and len(followers) == len(relative),
+            f"model.relative_outputs {self.relative_outputs!r}: each column i may appear once, and never"
+            " as another entry's j (a column cannot follow one that itself follows another)",
+        )
+
 
 @dataclass
 class TrainingConfig:
@@ -110,6 +158,28 @@ class TrainingConfig:
     mirror_actions: tuple[int, ...] = ()
     """The action columns that ``mirror_observations``' symmetry flips (the tilted tasks: ``[0, 2]``, the finger's
     x-velocity and yaw rate)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting (``training.KEY``) and its value. The mirrored columns
+        are checked against the observation's and the action's sizes by :class:`~ai_agent.training.ModelFitter`."""
+        _require(self.learning_rate > 0, f"training.learning_rate must be > 0, got {self.learning_rate!r}")
+        _require(
+            self.multi_step >= 1 and self.window >= 1 and self.batch_episodes >= 1,
+            "training needs multi_step >= 1, window >= 1 and batch_episodes >= 1; got "
+            f"{self.multi_step}, {self.window}, {self.batch_episodes}",
+        )
+        for name in ("max_steps", "steps_per_stored_episode"):
+            _require(getattr(self, name) >= 0, f"training.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("mirror_observations", "mirror_actions"):
+            columns = getattr(self, name)
+            _require(all(c >= 0 for c in columns), f"training.{name} must name columns >= 0, got {list(columns)}")
+        _require(
+            not self.mirror_actions or bool(self.mirror_observations),
+            "training.mirror_actions needs training.mirror_observations (the symmetry's state part)",
+        )
 
 
 @dataclass
@@ -166,6 +236,36 @@ class PlannerConfig:
     """Candidates per replayed episode: its executed actions and ``replay_samples - 1`` noisy copies."""
     replay_std: float = 0.1
     """Std of the noisy copies of a replayed action sequence, in [-1, 1] units."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting (``planner.KEY``) and its value."""
+        _check_literals(self, "planner")
+        _require(
+            self.horizon >= 1 and self.candidates >= 2 and 1 <= self.elites <= self.candidates and self.iterations >= 1,
+            "planner needs horizon >= 1, candidates >= 2, 1 <= elites <= candidates and iterations >= 1; got "
+            f"horizon={self.horizon}, candidates={self.candidates}, elites={self.elites}, iterations={self.iterations}",
+        )
+        _require(self.population_decay >= 1.0, f"planner.population_decay must be >= 1, got {self.population_decay}")
+        _require(
+            self.min_action_std >= 0.0,
+            f"planner.min_action_std must be >= 0, got {self.min_action_std}",
+        )
+        _require(
+            self.replay_episodes >= 0 and self.replay_samples >= 1 and self.replay_std >= 0.0,
+            "planner.replay_episodes must be >= 0, replay_samples >= 1 and replay_std >= 0; got "
+            f"{self.replay_episodes}, {self.replay_samples} and {self.replay_std}",
+        )
+        _require(
+            0.0 <= self.momentum < 1.0 and 0.0 <= self.keep_elites <= 1.0,
+            f"planner.momentum must be in [0, 1) and keep_elites in [0, 1], got {self.momentum}, {self.keep_elites}",
+        )
+        for name in ("init_std", "min_std", "proposals"):
+            _require(getattr(self, name) >= 0, f"planner.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("proposal_neighbors", "cache_size"):
+            _require(getattr(self, name) >= 1, f"planner.{name} must be >= 1, got {getattr(self, name)}")
 
 
 @dataclass
@@ -229,6 +329,35 @@ class ObjectiveConfig:
     is then worth nothing, and only the ball's motion is. The posterior (``posterior``) and the diagnostics
     still use every dimension."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting (``objective.KEY``) and its value. The
+        ``information_dimensions`` are checked against the state's size by
+        :class:`~ai_agent.objectives.ExpectedFreeEnergy`, which knows it."""
+        _check_literals(self, "objective")
+        nested = self.estimator in NESTED_ESTIMATORS
+        _require(
+            not self.intrinsic or nested == (self.propagation == "members"),
+            f"objective.estimator={self.estimator!r} needs "
+            + ("objective.propagation='members'" if nested else "objective.propagation='sample' or 'mean'")
+            + f", got {self.propagation!r}: the nested-MC estimators ({', '.join(NESTED_ESTIMATORS)}) score the "
+            "members' own trajectories, the closed-form ones the members' predictions on a shared trajectory",
+        )
+        _require(
+            not self.intrinsic or self.dimension_scale == "none" or self.estimator.startswith("pairwise_"),
+            f"objective.dimension_scale={self.dimension_scale!r} needs a pairwise estimator (pairwise_kl, "
+            f"pairwise_bhattacharyya), got objective.estimator={self.estimator!r}",
+        )
+        _require(
+            0.0 < self.dimension_scale_gain <= 1.0,
+            f"objective.dimension_scale_gain must be in (0, 1], got {self.dimension_scale_gain}",
+        )
+        _require(
+            0.0 < self.adaptive_gain <= 1.0, f"objective.adaptive_gain must be in (0, 1], got {self.adaptive_gain}"
+        )
+
 
 def _fast_planner() -> PlannerConfig:
     """The ``fast`` preset's planner: iCEM-style (see ``_fast``)."""
@@ -274,17 +403,44 @@ class AgentConfig:
     device: str = "cpu"
     """torch device: ``cpu`` or ``cuda``."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every section and what depends on two of them; raise ValueError naming the first bad setting
+        and its value. What needs the env (the columns a setting names) or the machine (a CUDA device) is
+        checked when the :class:`~ai_agent.Agent` is made."""
+        for section in (self.model, self.training, self.planner, self.objective):
+            section.validate()
+        _require(self.random_episodes >= 0, f"random_episodes must be >= 0, got {self.random_episodes}")
+        _require(
+            self.device in ("cpu", "cuda") or self.device.startswith("cuda:"),
+            f"device must be 'cpu' or 'cuda', got {self.device!r}",
+        )
+        _require(
+            not self.objective.intrinsic or self.model.members >= 2,
+            f"the information gain needs an ensemble of at least 2 members, got model.members={self.model.members}",
+        )
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> AgentConfig:
-        """A config from ``to_dict``'s (or a recorded run's) values. A key that ``data`` lacks (a setting
-        added after the record was made) takes the ``paper`` preset's value, the one such records have always
-        been read with, whatever ``AgentConfig()``'s defaults are."""
-        config = cls(training=TrainingConfig(), planner=PlannerConfig())
+        """A config from ``to_dict``'s (or a recorded run's) values; a key that ``data`` lacks takes
+        ``AgentConfig()``'s value, as everywhere else.
+
+        Migration note: records used to be read with the ``paper`` preset's values. The two
+        presets differ only in settings every record holds (the planner's population, the fitting's batches,
+        steps and levels), and a setting added since then defaults to what runs did before it existed, so
+        every committed run loads to the same values either way (checked for each config.json and checkpoint
+        under results/ and tests/ when the fill changed). A setting added later must keep that: its default
+        is the behaviour of the runs recorded without it.
+        """
+        config = cls()
         for key, value in flatten(data).items():
             _set(config, key, value)
+        config.validate()
         return config
 
 
@@ -322,11 +478,19 @@ _Config = TypeVar("_Config")
 
 
 def apply_overrides(config: _Config, overrides: list[str]) -> _Config:
+    """Set each ``key=value`` (the value read as JSON, else as a string) on ``config``, then check the result
+    with its ``validate()``: a dataclass checks its fields at construction only. The check runs once all are
+    set, since some settings go together (``objective.estimator=pairwise_kl`` needs
+    ``objective.propagation=sample``, and neither alone is valid after the other). Raises ValueError naming
+    the key and the value."""
     for item in overrides:
         if "=" not in item:
             raise ValueError(f"override {item!r} must look like key=value, e.g. planner.iterations=6")
         key, raw = item.split("=", 1)
         _set(config, key.strip(), _parse(raw.strip()))
+    validate = getattr(config, "validate", None)
+    if callable(validate):
+        validate()
     return config
 
 
@@ -421,6 +585,21 @@ def unknown_key(key: str, keys: list[str], noun: str = "config key", listed: str
         sections = list(dict.fromkeys(k.split(".")[0] + ".*" for k in keys if "." in k))
         message += f" keys: {', '.join([*top, *sections])}"
     return f"{message} ({listed})"
+
+
+def _require(condition: bool, message: str) -> None:
+    """The validators' one way to fail: ValueError with a message that names the key and its value."""
+    if not condition:
+        raise ValueError(message)
+
+
+def _check_literals(config: Any, section: str) -> None:
+    """Every ``Literal`` field of a config dataclass holds one of its values (``--set`` checks them as it sets
+    them, a constructor's arguments are checked here)."""
+    for name, hint in typing.get_type_hints(type(config)).items():
+        if typing.get_origin(hint) is Literal and getattr(config, name) not in typing.get_args(hint):
+            allowed = ", ".join(map(repr, typing.get_args(hint)))
+            raise ValueError(f"{section}.{name}={getattr(config, name)!r} is not allowed; choose one of {allowed}")
 
 
 def _set(config: Any, key: str, value: Any) -> None:

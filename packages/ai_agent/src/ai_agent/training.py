@@ -188,11 +188,7 @@ class ModelFitter:
     """Adam on the multi-step loss; every member on the same batch unless ``bootstrap``."""
 
     def __init__(self, dynamics: EnsembleDynamics, config: TrainingConfig) -> None:
-        if config.multi_step < 1 or config.window < 1 or config.batch_episodes < 1:
-            raise ValueError(
-                "training needs multi_step >= 1, window >= 1 and batch_episodes >= 1; got "
-                f"{config.multi_step}, {config.window}, {config.batch_episodes}"
-            )
+        config.validate()  # a config changed after it was made (its fields are checked at construction)
         for key, columns, size in (
             ("mirror_observations", config.mirror_observations, dynamics.obs_size),
             ("mirror_actions", config.mirror_actions, dynamics.action_size),
@@ -200,8 +196,6 @@ class ModelFitter:
             bad = [c for c in columns if not 0 <= c < size]
             if bad:
                 raise ValueError(f"training.{key} {list(columns)} names columns {bad} outside 0 ... {size - 1}")
-        if config.mirror_actions and not config.mirror_observations:
-            raise ValueError("training.mirror_actions needs training.mirror_observations (the symmetry's state part)")
         self.dynamics, self.config = dynamics, config
         self.optimizer = torch.optim.Adam(dynamics.parameters(), lr=config.learning_rate)
 

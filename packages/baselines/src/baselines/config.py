@@ -11,8 +11,9 @@ runs' agent), ``paper`` has the paper's budgets
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from ai_agent.config import PRESETS as AGENT_PRESETS
 from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config, unknown_key
@@ -85,6 +86,32 @@ class SACConfig:
     net_arch: tuple[int, ...] = (256, 256)
     """Hidden widths of the actor and of each critic."""
 
+    SECTION: ClassVar[str] = "sac"
+    """The bench's key for this section (errors name ``sac.KEY``)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting (``sac.KEY``) and its value."""
+        section = self.SECTION
+        if self.ent_coef != "auto" and not self.ent_coef.startswith("auto_"):
+            try:
+                float(self.ent_coef)
+            except ValueError:
+                raise ValueError(
+                    f"{section}.ent_coef must be 'auto', 'auto_<init>' or a number, got {self.ent_coef!r}"
+                ) from None
+        for name in ("buffer_size", "batch_size", "train_freq"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{section}.{name} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0:
+            raise ValueError(f"{section}.learning_starts must be >= 0, got {self.learning_starts}")
+        if not self.learning_rate > 0:
+            raise ValueError(f"{section}.learning_rate must be > 0, got {self.learning_rate}")
+        if not all(width >= 1 for width in self.net_arch):
+            raise ValueError(f"{section}.net_arch must be widths >= 1, got {list(self.net_arch)}")
+
 
 @dataclass
 class HERConfig(SACConfig):
@@ -106,6 +133,21 @@ class HERConfig(SACConfig):
     goal: str = "table"
     """The training goals: ``table`` (drawn over the whole table each episode: HER's multi-goal setting) or
     ``target`` (always the task's target). Evaluations always use the task's target."""
+
+    SECTION: ClassVar[str] = "sac_her"
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting (``sac_her.KEY``) and its value."""
+        super().validate()
+        if self.goal_selection_strategy not in GOAL_SELECTION_STRATEGIES:
+            raise ValueError(
+                f"sac_her.goal_selection_strategy must be one of {', '.join(GOAL_SELECTION_STRATEGIES)}, "
+                f"got {self.goal_selection_strategy!r}"
+            )
+        if self.n_sampled_goal < 1:
+            raise ValueError(f"sac_her.n_sampled_goal must be >= 1, got {self.n_sampled_goal}")
+        if self.goal not in ("table", "target"):
+            raise ValueError(f"sac_her.goal must be 'table' or 'target', got {self.goal!r}")
 
 
 @dataclass
@@ -154,6 +196,40 @@ class BenchConfig:
     """SAC's hyperparameters (``sac.KEY=VALUE``)."""
     sac_her: HERConfig = field(default_factory=HERConfig)
     """SAC + HER's hyperparameters (``sac_her.KEY=VALUE``)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check everything before any job starts, each MPC job's agent config included (built as the job
+        builds it); the errors name the key, the value and what is allowed."""
+        for task in self.tasks:
+            if task not in KNOWN_TASKS:
+                raise ValueError(f"unknown task {task!r}; allowed: {', '.join(KNOWN_TASKS)}")
+        for agent in self.agents:
+            if agent not in AGENTS:
+                raise ValueError(f"unknown agent {agent!r}; allowed: {', '.join(AGENTS)}")
+        if not self.tasks or not self.agents:
+            raise ValueError("a bench needs at least one task and one agent")
+        positive = ("seeds", "episodes", "maze_episodes", "sac_episode_factor", "eval_every", "eval_episodes")
+        for name in (*positive, "snapshots", "grid", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if any(e < 1 for e in self.information_maps):
+            raise ValueError(f"information_maps must name episodes >= 1, got {list(self.information_maps)}")
+        if self.non_intrinsic_actions not in ("sample", "mean"):
+            raise ValueError(f"non_intrinsic_actions must be 'sample' or 'mean', got {self.non_intrinsic_actions!r}")
+        if self.agent_preset not in AGENT_PRESETS:
+            raise ValueError(f"unknown agent_preset {self.agent_preset!r}; allowed: {', '.join(AGENT_PRESETS)}")
+        # A bench of SAC agents alone still has its agent.* keys checked, as the permissive non-intrinsic
+        # agent's (it needs no second member).
+        for agent in [a for a in self.agents if a not in SAC_AGENTS] or ["non-intrinsic"]:
+            try:
+                agent_config(self, agent, seed=0)
+            except ValueError as e:
+                raise ValueError(f"the {agent} agent's settings (--set agent.KEY=VALUE): {e}") from None
+        self.sac.validate()
+        self.sac_her.validate()
 
     def episodes_for(self, task: str, agent: str, base: int | None = None) -> int:
         """The training episodes of ``agent`` on ``task``: its budget (``EPISODE_BUDGETS`` names the field),
@@ -284,14 +360,29 @@ PRESETS = {
 }
 
 
-def make_bench_config(preset: str = "default", overrides: list[str] | None = None) -> BenchConfig:
-    """A preset with ``key=value`` overrides; ``agent.*`` keys go to the MPC agents' config.
+def make_bench_config(
+    preset: str = "default",
+    overrides: list[str] | None = None,
+    tasks: tuple[str, ...] | None = None,
+    agents: tuple[str, ...] | None = None,
+    seeds: int | None = None,
+) -> BenchConfig:
+    """A preset with ``key=value`` overrides; ``agent.*`` keys go to the MPC agents' config; ``tasks``,
+    ``agents`` and ``seeds`` (the command line's ``--tasks``, ``--agents``, ``--seeds``) replace the preset's.
 
-    Raises ValueError naming the bad preset, key or value and what is allowed.
+    Raises ValueError naming the bad preset, key or value and what is allowed. The agents are set before
+    anything is checked, since what an agent config allows depends on the agent (the ``ai`` agent needs two
+    members, the ``non-intrinsic`` one does not).
     """
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; allowed: {', '.join(PRESETS)}")
     config = PRESETS[preset]()
+    if tasks is not None:
+        config.tasks = tasks
+    if agents is not None:
+        config.agents = agents
+    if seeds is not None:
+        config.seeds = seeds
     own: list[str] = []
     for item in overrides or []:
         if "=" not in item:
@@ -307,77 +398,30 @@ def make_bench_config(preset: str = "default", overrides: list[str] | None = Non
         try:
             apply_overrides(config, [item])
         except ValueError as e:
-            if "unknown config key" in str(e):
+            if str(e).startswith("unknown config key"):  # a bench key (an agent.* one names its agent first)
                 allowed = [k for k in all_keys(config) if k not in ("tasks", "agents", "agent")]
                 listed = "agent.KEY for the MPC agents; python -m baselines.bench --help lists every key"
                 raise ValueError(unknown_key(key, allowed, "bench key", listed)) from None
             raise
-    validate(config)
+    config.validate()
     return config
 
 
 def validate(config: BenchConfig) -> None:
-    """Check everything before any job starts; the errors name the value and what is allowed."""
-    for task in config.tasks:
-        if task not in KNOWN_TASKS:
-            raise ValueError(f"unknown task {task!r}; allowed: {', '.join(KNOWN_TASKS)}")
-    for agent in config.agents:
-        if agent not in AGENTS:
-            raise ValueError(f"unknown agent {agent!r}; allowed: {', '.join(AGENTS)}")
-    if not config.tasks or not config.agents:
-        raise ValueError("a bench needs at least one task and one agent")
-    positive: tuple[str, ...] = (
-        "seeds",
-        "episodes",
-        "maze_episodes",
-        "sac_episode_factor",
-        "eval_every",
-        "eval_episodes",
-    )
-    positive += ("snapshots",)
-    positive += ("grid",)
-    for name in (*positive, "checkpoint_every"):
-        if getattr(config, name) < 1:
-            raise ValueError(f"{name} must be >= 1, got {getattr(config, name)}")
-    bad_maps = [e for e in config.information_maps if e < 1]
-    if bad_maps:
-        raise ValueError(f"information_maps must name episodes >= 1, got {list(config.information_maps)}")
-    if config.agent_preset not in AGENT_PRESETS:
-        raise ValueError(f"unknown agent_preset {config.agent_preset!r}; allowed: {', '.join(AGENT_PRESETS)}")
-    make_config(config.agent_preset, config.agent)  # raises on a bad agent.* key or value
-    for section, s in (("sac", config.sac), ("sac_her", config.sac_her)):
-        if s.ent_coef != "auto" and not s.ent_coef.startswith("auto_"):
-            try:
-                float(s.ent_coef)
-            except ValueError:
-                raise ValueError(
-                    f"{section}.ent_coef must be 'auto', 'auto_<init>' or a number, got {s.ent_coef!r}"
-                ) from None
-        for name in ("buffer_size", "batch_size", "train_freq"):
-            if getattr(s, name) < 1:
-                raise ValueError(f"{section}.{name} must be >= 1, got {getattr(s, name)}")
-        if s.learning_starts < 0:
-            raise ValueError(f"{section}.learning_starts must be >= 0, got {s.learning_starts}")
-    her = config.sac_her
-    if her.goal_selection_strategy not in GOAL_SELECTION_STRATEGIES:
-        raise ValueError(
-            f"sac_her.goal_selection_strategy must be one of {', '.join(GOAL_SELECTION_STRATEGIES)}, "
-            f"got {her.goal_selection_strategy!r}"
-        )
-    if config.non_intrinsic_actions not in ("sample", "mean"):
-        raise ValueError(f"non_intrinsic_actions must be 'sample' or 'mean', got {config.non_intrinsic_actions!r}")
-    if her.n_sampled_goal < 1:
-        raise ValueError(f"sac_her.n_sampled_goal must be >= 1, got {her.n_sampled_goal}")
-    if her.goal not in ("table", "target"):
-        raise ValueError(f"sac_her.goal must be 'table' or 'target', got {her.goal!r}")
+    """Check everything before any job starts (:meth:`BenchConfig.validate`): a config changed after it was
+    made, such as the command line's ``--tasks``, is checked again."""
+    config.validate()
 
 
 def agent_config(config: BenchConfig, agent: str, seed: int, device: str = "cpu") -> AgentConfig:
     """The ai_agent config of an MPC agent of the bench: identical but for the information term and, with
     ``non_intrinsic_actions="sample"``, the non-intrinsic agent's Gaussian action sampling in training."""
-    result = make_config(config.agent_preset, config.agent)
-    result.objective.intrinsic = agent == "ai"
+    # The agent's own settings go last, as overrides, so that the config is validated as the agent gets it
+    # (the information gain needs two members, the non-intrinsic agent does not).
+    own = [f"objective.intrinsic={json.dumps(agent == 'ai')}"]
     if agent == "non-intrinsic":
-        result.planner.action_selection = config.non_intrinsic_actions
+        own.append(f"planner.action_selection={config.non_intrinsic_actions}")
+    result = make_config(config.agent_preset, [*config.agent, *own])
     result.seed, result.device = seed, device
+    result.validate()
     return result

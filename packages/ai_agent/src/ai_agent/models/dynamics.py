@@ -84,8 +84,7 @@ class EnsembleDynamics(nn.Module):
 
     def __init__(self, obs_size: int, action_size: int, config: ModelConfig) -> None:
         super().__init__()
-        if config.members < 1:
-            raise ValueError(f"model.members must be >= 1, got {config.members}")
+        config.validate()  # a config changed after it was made (its fields are checked at construction)
         self.obs_size, self.action_size, self.members = obs_size, action_size, config.members
         self.config = config
         self.differences = parse_input_differences("model.input_differences", config.input_differences)
@@ -96,18 +95,12 @@ class EnsembleDynamics(nn.Module):
                     f" (allowed: 0 ... {obs_size - 1})"
                 )
         self.relative = parse_input_differences("model.relative_outputs", config.relative_outputs)
-        followers, leaders = {i for i, _, _ in self.relative}, {j for _, j, _ in self.relative}
         for i, j, _ in self.relative:
             if not (0 <= i < obs_size and 0 <= j < obs_size):
                 raise ValueError(
                     f"model.relative_outputs entry ({i}, {j}) names a column outside the {obs_size}-D observation"
                     f" (allowed: 0 ... {obs_size - 1})"
                 )
-        if followers & leaders or len(followers) < len(self.relative):
-            raise ValueError(
-                f"model.relative_outputs {config.relative_outputs!r}: each column i may appear once, and never"
-                " as another entry's j (a column cannot follow one that itself follows another)"
-            )
         inputs = obs_size + len(self.differences) + action_size
         self.transition = EnsembleMLP(
             config.members, inputs, obs_size, config.dynamics_hidden, config.activation,

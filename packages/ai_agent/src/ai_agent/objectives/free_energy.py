@@ -13,7 +13,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ai_agent.config import ObjectiveConfig
+from ai_agent.config import NESTED_ESTIMATORS, ObjectiveConfig
 from ai_agent.models.dynamics import EnsembleDynamics, Rollout, SharedRollout, gaussian_log_prob
 from ai_agent.objectives.closed_form import (
     Distance,
@@ -27,7 +27,6 @@ from ai_agent.objectives.nested_monte_carlo import lautum_information, mutual_in
 
 __all__ = ["NESTED_ESTIMATORS", "ExpectedFreeEnergy", "trajectory_log_likelihoods"]
 
-NESTED_ESTIMATORS = ("mutual_information", "lautum")
 """Estimators that need every member's own trajectory (and the E x E likelihood pass)."""
 
 
@@ -128,21 +127,7 @@ class ExpectedFreeEnergy:
             raise ValueError(
                 f"the information gain needs an ensemble of at least 2 members, got model.members={dynamics.members}"
             )
-        nested = config.estimator in NESTED_ESTIMATORS
-        if config.intrinsic and nested != (config.propagation == "members"):
-            raise ValueError(
-                f"objective.estimator={config.estimator!r} needs "
-                + ("objective.propagation='members'" if nested else "objective.propagation='sample' or 'mean'")
-                + f", got {config.propagation!r}: the nested-MC estimators ({', '.join(NESTED_ESTIMATORS)}) score the "
-                "members' own trajectories, the closed-form ones the members' predictions on a shared trajectory"
-            )
-        if config.intrinsic and config.dimension_scale != "none" and not config.estimator.startswith("pairwise_"):
-            raise ValueError(
-                f"objective.dimension_scale={config.dimension_scale!r} needs a pairwise estimator (pairwise_kl, "
-                f"pairwise_bhattacharyya), got objective.estimator={config.estimator!r}"
-            )
-        if not 0.0 < config.dimension_scale_gain <= 1.0:
-            raise ValueError(f"objective.dimension_scale_gain must be in (0, 1], got {config.dimension_scale_gain}")
+        config.validate()  # a config changed after it was made (its fields are checked at construction)
         self.information_dimensions = _dimension_index(config.information_dimensions, dynamics, action_low.device)
         """``[K]`` state dimensions the information gain scores (None: all)."""
         self._scored_columns = self.information_dimensions

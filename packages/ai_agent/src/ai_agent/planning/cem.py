@@ -137,27 +137,7 @@ class CrossEntropyPlanner:
 
     def __init__(self, config: PlannerConfig, state_size: int, action_size: int, device: torch.device) -> None:
         c = config
-        if not (c.horizon >= 1 and c.candidates >= 2 and 1 <= c.elites <= c.candidates and c.iterations >= 1):
-            raise ValueError(
-                "planner needs horizon >= 1, candidates >= 2, 1 <= elites <= candidates and iterations >= 1; "
-                f"got horizon={c.horizon}, candidates={c.candidates}, elites={c.elites}, iterations={c.iterations}"
-            )
-        if c.population_decay < 1.0:
-            raise ValueError(f"planner.population_decay must be >= 1, got {c.population_decay}")
-        if c.action_selection not in ("mean", "sample") or c.min_action_std < 0.0:
-            raise ValueError(
-                "planner.action_selection must be 'mean' or 'sample' and planner.min_action_std >= 0; "
-                f"got {c.action_selection!r} and {c.min_action_std}"
-            )
-        if c.replay_episodes < 0 or c.replay_samples < 1 or c.replay_std < 0.0:
-            raise ValueError(
-                "planner.replay_episodes must be >= 0, replay_samples >= 1 and replay_std >= 0; got "
-                f"{c.replay_episodes}, {c.replay_samples} and {c.replay_std}"
-            )
-        if not 0.0 <= c.momentum < 1.0 or not 0.0 <= c.keep_elites <= 1.0:
-            raise ValueError(
-                f"planner.momentum must be in [0, 1) and keep_elites in [0, 1], got {c.momentum}, {c.keep_elites}"
-            )
+        c.validate()  # a config changed after it was made (its fields are checked at construction)
         self.config, self.action_size, self.device = c, action_size, device
         self.cache = (
             PlanCache(c.cache_size, state_size, c.horizon, action_size, device, c.cache_dtype)

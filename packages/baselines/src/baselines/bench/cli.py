@@ -105,13 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     holding = contextlib.ExitStack()  # the lock on --out, held from the check of its settings to the report
     try:
         preset = args.preset or "default"
-        config = make_bench_config(preset, args.overrides)
-        if args.tasks is not None:
-            config.tasks = args.tasks
-        if args.agents is not None:
-            config.agents = args.agents
-        if args.seeds is not None:
-            config.seeds = args.seeds
+        config = make_bench_config(preset, args.overrides, args.tasks, args.agents, args.seeds)
         out: Path = args.out or Path("runs") / preset
         if args.no_report and (args.report_only or args.publish is not None):
             raise ValueError("--no-report contradicts --report-only and --publish, which only write the report")
