@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from ai_agent import Agent
-from ai_agent.agent import _box
+from ai_agent.checkpoint import _box
 from ai_agent.config import AgentConfig
 from ai_agent.files import load_checkpoint
 

@@ -217,13 +217,9 @@ def member_rollouts(agent: Agent, starts: np.ndarray, actions: np.ndarray) -> np
     """Each member's mean open-loop prediction: raw starts ``[B, S]``, env actions ``[B, H, A]`` -> raw
     states ``[E, B, H + 1, S]`` (clipped like the imagined states)."""
     d = agent.dynamics
-    s = d.normalize_obs(torch.as_tensor(starts, dtype=torch.float32)).unsqueeze(0).expand(d.members, -1, -1)
+    s = d.normalize_obs(torch.as_tensor(starts, dtype=torch.float32))
     a = d.normalize_action(torch.as_tensor(actions, dtype=torch.float32))
-    states = [s]
-    for t in range(a.shape[1]):
-        s = d.clip_state(d.predict(s, a[:, t].unsqueeze(0))[0])
-        states.append(s)
-    return (torch.stack(states, dim=2) * d.obs_std + d.obs_mean).numpy()
+    return agent.imagination.raw(agent.imagination.member_means(s, a)).numpy()
 
 
 def open_loop(agent: Agent, held_out: list[Episode], geometry: Geometry) -> dict[str, Any]:

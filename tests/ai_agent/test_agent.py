@@ -261,7 +261,7 @@ def test_bad_observations_actions_and_rewards_are_refused_before_anything_is_sto
         agent.observe(obs, good_action, 0.0, np.array([0.0, np.inf]))
     with pytest.raises(ValueError, match=r"action must have shape \(1,\), got \(2,\)"):
         agent.observe(obs, np.zeros(2), 0.0, obs)
-    assert agent._current == {"obs": [], "act": [], "rew": []}  # nothing was recorded
+    assert len(agent._current) == 0 and not agent._current.observations  # nothing was recorded
 
 
 def test_resuming_with_other_settings_is_refused_and_names_them(tmp_path: Path) -> None:

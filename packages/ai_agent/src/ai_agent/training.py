@@ -40,6 +40,33 @@ class Episode:
             )
 
 
+class EpisodeRecorder:
+    """The training episode under way, transition by transition, until it ends as an :class:`Episode`."""
+
+    def __init__(self) -> None:
+        self.observations: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self.rewards: list[np.float32] = []
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def add(self, observation: np.ndarray, action: np.ndarray, reward: float, next_observation: np.ndarray) -> None:
+        if not self.observations:
+            self.observations.append(np.asarray(observation, dtype=np.float32))
+        self.observations.append(np.asarray(next_observation, dtype=np.float32))
+        self.actions.append(np.asarray(action, dtype=np.float32))
+        self.rewards.append(np.float32(reward))
+
+    def finish(self) -> Episode:
+        """The recorded episode; the recorder starts empty again. RuntimeError if nothing was recorded."""
+        if not self.actions:
+            raise RuntimeError("end_episode() without any observe() since the last episode")
+        episode = Episode(np.stack(self.observations), np.stack(self.actions), np.array(self.rewards))
+        self.observations, self.actions, self.rewards = [], [], []
+        return episode
+
+
 class ReplayBuffer:
     """Whole episodes, kept in insertion order (the original's capacity never wraps)."""
 
@@ -51,6 +78,12 @@ class ReplayBuffer:
 
     def add(self, episode: Episode) -> None:
         self.episodes.append(episode)
+
+    def highest_returns(self, count: int) -> list[int]:
+        """The indices of the ``count`` stored episodes with the highest returns, highest first (ties: the
+        earlier stored first); what evaluations replay (``planner.replay_episodes``)."""
+        returns = np.array([float(ep.rewards.sum()) for ep in self.episodes])
+        return [int(i) for i in np.argsort(-returns, kind="stable")[:count]]
 
     def sample_windows(
         self, batch: int, window: int, rng: np.random.Generator

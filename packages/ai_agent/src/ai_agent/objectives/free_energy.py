@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
+from ai_agent.actions import ActionScaler
 from ai_agent.config import NESTED_ESTIMATORS, ObjectiveConfig
 from ai_agent.models.dynamics import EnsembleDynamics, Rollout, SharedRollout, gaussian_log_prob
 from ai_agent.objectives.closed_form import (
@@ -141,6 +143,8 @@ class ExpectedFreeEnergy:
         """The ``running`` scale of each dimension's distance ``[D]`` (None until the first planned step)."""
         self._dimension_means: Tensor | None = None
         self.action_low, self.action_high = action_low, action_high
+        self.actions = ActionScaler(action_low, action_high)
+        """Candidates in [-1, 1] to the env's units (the agent shares this scaler)."""
         self.reward_weight = config.reward_weight
         self._reward_max = -float("inf")
         self._reward_avg = 0.0
@@ -200,8 +204,21 @@ class ExpectedFreeEnergy:
         self.posterior_log_weights += log_lik.view(-1)
         self.posterior_log_weights -= self.posterior_log_weights.max()
 
-    def to_env_actions(self, scaled: Tensor) -> Tensor:
-        return self.action_low + (scaled + 1.0) * 0.5 * (self.action_high - self.action_low)
+    @torch.no_grad()
+    def observe_env(self, observation: Any, action: Any, reward: float, next_observation: Any) -> None:
+        """:meth:`observe` for a transition in the env's units (the agent's): normalized by the dynamics'
+        normalizers first."""
+        d = self.dynamics
+
+        def t(x: Any) -> Tensor:
+            return torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.action_low.device)
+
+        self.observe(
+            d.normalize_obs(t(observation)),
+            d.normalize_action(t(action)),
+            d.normalize_reward(t([reward])),
+            d.normalize_obs(t(next_observation)),
+        )
 
     # ------------------------------------------------------------------ scoring
     @torch.no_grad()
@@ -210,7 +227,7 @@ class ExpectedFreeEnergy:
     ) -> tuple[Tensor, dict[str, Tensor]]:
         """Values ``[N]`` of candidates ``[N, H, A]`` in [-1, 1] from the normalized state ``[S]``."""
         dynamics, c = self.dynamics, self.config
-        actions = dynamics.normalize_action(self.to_env_actions(candidates))
+        actions = dynamics.normalize_action(self.actions.to_env(candidates))
         with_information = c.intrinsic and not evaluation
         if c.propagation != "members":
             shared = dynamics.imagine_shared(state, actions, c.propagation, generator)
@@ -269,7 +286,7 @@ class ExpectedFreeEnergy:
         """
         c, dynamics = self.config, self.dynamics
         clamp = c.log_likelihood_clamp
-        actions = dynamics.normalize_action(self.to_env_actions(plan.unsqueeze(0)))
+        actions = dynamics.normalize_action(self.actions.to_env(plan.unsqueeze(0)))
         if c.propagation == "members":
             rollout = dynamics.imagine(state, actions, generator)
             cross = _cross_log_densities(dynamics, rollout, actions, c.include_rewards)  # [E(E-1), 1, H, D]

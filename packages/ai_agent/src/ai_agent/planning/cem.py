@@ -148,6 +148,14 @@ class CrossEntropyPlanner:
         self.last_std: Tensor | None = None
         """The std ``[H, A]`` of the final sampling distribution of the last ``plan`` (its mean is the plan)."""
 
+    def sample_first_action(self, mean: Tensor, generator: torch.Generator) -> Tensor:
+        """``planner.action_selection="sample"``: a draw around the last plan's first action ``mean`` from the
+        final CEM Gaussian, its std floored at ``min_action_std``, clipped to [-1, 1]."""
+        assert self.last_std is not None, "sample_first_action needs a plan first"
+        std = self.last_std[0].clamp_min(self.config.min_action_std)
+        noise = torch.randn(mean.shape, generator=generator, device=self.device)
+        return (mean + std * noise).clamp(-1.0, 1.0)
+
     def reset(self) -> None:
         """Forget the previous plan (call at episode start)."""
         self._previous = None
