@@ -1,21 +1,38 @@
-"""Typed configuration of the agent, its named presets and ``--set key=value`` overrides.
+"""Typed configuration of the agent and its named presets; each setting is checked beside its field.
 
 Every field has a default that works; ``paper`` is the original's hyperparameters (docs/agent.md),
-``fast`` a cheaper preset measured against it (``benchmarks/planner_speed.py``).
+``fast`` a cheaper preset measured against it (``benchmarks/planner_speed.py``). The ``--set key=value``
+machinery (parsing, typed setting of dotted keys, comparing recorded settings, the keys' help) is
+:mod:`ai_agent.overrides`, shared with the bench's config; its public names are importable from here too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
-import json
-import types
-import typing
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal
+
+from ai_agent.overrides import (
+    ANY_VALUE,
+    KEYS_LISTED,
+    all_keys,
+    apply_overrides,
+    changed_settings,
+    check_literals,
+    describe_changes,
+    describe_keys,
+    field_docs,
+    flatten,
+    parse_input_differences,
+    parse_override,
+    require,
+    set_key,
+    unknown_key,
+)
 
 __all__ = [
     "ANY_VALUE",
+    "KEYS_LISTED",
     "NESTED_ESTIMATORS",
     "PRESETS",
     "AgentConfig",
@@ -23,6 +40,7 @@ __all__ = [
     "ObjectiveConfig",
     "PlannerConfig",
     "TrainingConfig",
+    "all_keys",
     "apply_overrides",
     "changed_settings",
     "describe_changes",
@@ -30,6 +48,9 @@ __all__ = [
     "field_docs",
     "flatten",
     "make_config",
+    "parse_input_differences",
+    "parse_override",
+    "unknown_key",
 ]
 
 
@@ -96,35 +117,35 @@ class ModelConfig:
         :class:`~ai_agent.models.EnsembleDynamics`, which knows it."""
         import torch.nn.functional as F
 
-        _check_literals(self, "model")
-        _require(self.members >= 1, f"model.members must be >= 1, got {self.members}")
-        _require(
+        check_literals(self, "model")
+        require(self.members >= 1, f"model.members must be >= 1, got {self.members}")
+        require(
             all(h >= 1 for h in self.dynamics_hidden),
             f"model.dynamics_hidden must be widths >= 1, got {self.dynamics_hidden}",
         )
-        _require(
+        require(
             all(h >= 1 for h in self.reward_hidden),
             f"model.reward_hidden must be widths >= 1, got {self.reward_hidden}",
         )
-        _require(
+        require(
             hasattr(F, self.activation),
             f"model.activation {self.activation!r} is not a function of torch.nn.functional",
         )
-        _require(
+        require(
             self.fixed_std is None or self.fixed_std > 0,
             f"model.fixed_std must be > 0 or null (learned), got {self.fixed_std!r}",
         )
-        _require(
+        require(
             self.fixed_std is not None or 0 < self.min_std < self.max_std,
             "a learned std (model.fixed_std=null) needs 0 < model.min_std < model.max_std, got "
             f"{self.min_std!r}, {self.max_std!r}",
         )
         for name in ("obs_min_std", "action_min_std", "reward_min_std"):
-            _require(getattr(self, name) > 0, f"model.{name} must be > 0, got {getattr(self, name)!r}")
+            require(getattr(self, name) > 0, f"model.{name} must be > 0, got {getattr(self, name)!r}")
         parse_input_differences("model.input_differences", self.input_differences)
         relative = parse_input_differences("model.relative_outputs", self.relative_outputs)
         followers, leaders = {i for i, _, _ in relative}, {j for _, j, _ in relative}
-        _require(
+        require(
             not followers & leaders and len(followers) == len(relative),
             f"model.relative_outputs {self.relative_outputs!r}: each column i may appear once, and never"
             " as another entry's j (a column cannot follow one that itself follows another)",
@@ -165,18 +186,18 @@ class TrainingConfig:
     def validate(self) -> None:
         """Raise ValueError naming the first bad setting (``training.KEY``) and its value. The mirrored columns
         are checked against the observation's and the action's sizes by :class:`~ai_agent.training.ModelFitter`."""
-        _require(self.learning_rate > 0, f"training.learning_rate must be > 0, got {self.learning_rate!r}")
-        _require(
+        require(self.learning_rate > 0, f"training.learning_rate must be > 0, got {self.learning_rate!r}")
+        require(
             self.multi_step >= 1 and self.window >= 1 and self.batch_episodes >= 1,
             "training needs multi_step >= 1, window >= 1 and batch_episodes >= 1; got "
             f"{self.multi_step}, {self.window}, {self.batch_episodes}",
         )
         for name in ("max_steps", "steps_per_stored_episode"):
-            _require(getattr(self, name) >= 0, f"training.{name} must be >= 0, got {getattr(self, name)}")
+            require(getattr(self, name) >= 0, f"training.{name} must be >= 0, got {getattr(self, name)}")
         for name in ("mirror_observations", "mirror_actions"):
             columns = getattr(self, name)
-            _require(all(c >= 0 for c in columns), f"training.{name} must name columns >= 0, got {list(columns)}")
-        _require(
+            require(all(c >= 0 for c in columns), f"training.{name} must name columns >= 0, got {list(columns)}")
+        require(
             not self.mirror_actions or bool(self.mirror_observations),
             "training.mirror_actions needs training.mirror_observations (the symmetry's state part)",
         )
@@ -242,30 +263,30 @@ class PlannerConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad setting (``planner.KEY``) and its value."""
-        _check_literals(self, "planner")
-        _require(
+        check_literals(self, "planner")
+        require(
             self.horizon >= 1 and self.candidates >= 2 and 1 <= self.elites <= self.candidates and self.iterations >= 1,
             "planner needs horizon >= 1, candidates >= 2, 1 <= elites <= candidates and iterations >= 1; got "
             f"horizon={self.horizon}, candidates={self.candidates}, elites={self.elites}, iterations={self.iterations}",
         )
-        _require(self.population_decay >= 1.0, f"planner.population_decay must be >= 1, got {self.population_decay}")
-        _require(
+        require(self.population_decay >= 1.0, f"planner.population_decay must be >= 1, got {self.population_decay}")
+        require(
             self.min_action_std >= 0.0,
             f"planner.min_action_std must be >= 0, got {self.min_action_std}",
         )
-        _require(
+        require(
             self.replay_episodes >= 0 and self.replay_samples >= 1 and self.replay_std >= 0.0,
             "planner.replay_episodes must be >= 0, replay_samples >= 1 and replay_std >= 0; got "
             f"{self.replay_episodes}, {self.replay_samples} and {self.replay_std}",
         )
-        _require(
+        require(
             0.0 <= self.momentum < 1.0 and 0.0 <= self.keep_elites <= 1.0,
             f"planner.momentum must be in [0, 1) and keep_elites in [0, 1], got {self.momentum}, {self.keep_elites}",
         )
         for name in ("init_std", "min_std", "proposals"):
-            _require(getattr(self, name) >= 0, f"planner.{name} must be >= 0, got {getattr(self, name)}")
+            require(getattr(self, name) >= 0, f"planner.{name} must be >= 0, got {getattr(self, name)}")
         for name in ("proposal_neighbors", "cache_size"):
-            _require(getattr(self, name) >= 1, f"planner.{name} must be >= 1, got {getattr(self, name)}")
+            require(getattr(self, name) >= 1, f"planner.{name} must be >= 1, got {getattr(self, name)}")
 
 
 @dataclass
@@ -336,27 +357,25 @@ class ObjectiveConfig:
         """Raise ValueError naming the first bad setting (``objective.KEY``) and its value. The
         ``information_dimensions`` are checked against the state's size by
         :class:`~ai_agent.objectives.ExpectedFreeEnergy`, which knows it."""
-        _check_literals(self, "objective")
+        check_literals(self, "objective")
         nested = self.estimator in NESTED_ESTIMATORS
-        _require(
+        require(
             not self.intrinsic or nested == (self.propagation == "members"),
             f"objective.estimator={self.estimator!r} needs "
             + ("objective.propagation='members'" if nested else "objective.propagation='sample' or 'mean'")
             + f", got {self.propagation!r}: the nested-MC estimators ({', '.join(NESTED_ESTIMATORS)}) score the "
             "members' own trajectories, the closed-form ones the members' predictions on a shared trajectory",
         )
-        _require(
+        require(
             not self.intrinsic or self.dimension_scale == "none" or self.estimator.startswith("pairwise_"),
             f"objective.dimension_scale={self.dimension_scale!r} needs a pairwise estimator (pairwise_kl, "
             f"pairwise_bhattacharyya), got objective.estimator={self.estimator!r}",
         )
-        _require(
+        require(
             0.0 < self.dimension_scale_gain <= 1.0,
             f"objective.dimension_scale_gain must be in (0, 1], got {self.dimension_scale_gain}",
         )
-        _require(
-            0.0 < self.adaptive_gain <= 1.0, f"objective.adaptive_gain must be in (0, 1], got {self.adaptive_gain}"
-        )
+        require(0.0 < self.adaptive_gain <= 1.0, f"objective.adaptive_gain must be in (0, 1], got {self.adaptive_gain}")
 
 
 def _fast_planner() -> PlannerConfig:
@@ -412,12 +431,12 @@ class AgentConfig:
         checked when the :class:`~ai_agent.Agent` is made."""
         for section in (self.model, self.training, self.planner, self.objective):
             section.validate()
-        _require(self.random_episodes >= 0, f"random_episodes must be >= 0, got {self.random_episodes}")
-        _require(
+        require(self.random_episodes >= 0, f"random_episodes must be >= 0, got {self.random_episodes}")
+        require(
             self.device in ("cpu", "cuda") or self.device.startswith("cuda:"),
             f"device must be 'cpu' or 'cuda', got {self.device!r}",
         )
-        _require(
+        require(
             not self.objective.intrinsic or self.model.members >= 2,
             f"the information gain needs an ensemble of at least 2 members, got model.members={self.model.members}",
         )
@@ -439,7 +458,7 @@ class AgentConfig:
         """
         config = cls()
         for key, value in flatten(data).items():
-            _set(config, key, value)
+            set_key(config, key, value)
         config.validate()
         return config
 
@@ -471,262 +490,3 @@ def make_config(preset: str = "fast", overrides: list[str] | None = None) -> Age
     config = PRESETS[preset]()
     apply_overrides(config, overrides or [])
     return config
-
-
-_Config = TypeVar("_Config")
-"""Any config dataclass (the agent's, the bench's): overrides apply to the fields of nested dataclasses."""
-
-
-def apply_overrides(config: _Config, overrides: list[str]) -> _Config:
-    """Set each ``key=value`` (the value read as JSON, else as a string) on ``config``, then check the result
-    with its ``validate()``: a dataclass checks its fields at construction only. The check runs once all are
-    set, since some settings go together (``objective.estimator=pairwise_kl`` needs
-    ``objective.propagation=sample``, and neither alone is valid after the other). Raises ValueError naming
-    the key and the value."""
-    for item in overrides:
-        if "=" not in item:
-            raise ValueError(f"override {item!r} must look like key=value, e.g. planner.iterations=6")
-        key, raw = item.split("=", 1)
-        _set(config, key.strip(), _parse(raw.strip()))
-    validate = getattr(config, "validate", None)
-    if callable(validate):
-        validate()
-    return config
-
-
-def _parse(raw: str) -> Any:
-    try:
-        return json.loads(raw)
-    except json.JSONDecodeError:
-        return raw
-
-
-def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested dicts as one dict of dotted keys (``{"planner": {"horizon": 30}}`` -> ``{"planner.horizon": 30}``);
-    an empty dict stays a value of its own."""
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict) and value:
-            out.update(flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
-ANY_VALUE: Any = object()
-"""In ``changed_settings``' ``added_later``: a setting that shaped none of the recorded runs, any value goes."""
-_MISSING: Any = object()
-
-
-def changed_settings(
-    recorded: dict[str, Any],
-    current: dict[str, Any],
-    added_later: dict[str, Any] | None = None,
-    ignored: tuple[str, ...] = (),
-) -> list[tuple[str, Any, Any]]:
-    """The settings that differ between a recorded run (or bench) and the current one: (dotted key, recorded
-    value, current value), sorted by key; a value one side lacks is None.
-
-    Both sides are compared as JSON would write them (flattened). A key the record lacks that ``added_later``
-    names (itself or a section above it) counts as what the recorded run did before the setting existed:
-    that value, or ``ANY_VALUE`` for a section that could not have shaped it. ``ignored`` keys (and the keys
-    under them) never count: what a resume may change, such as the episode budget.
-    """
-    added_later = added_later or {}
-
-    def under(key: str, names: Any) -> Any:
-        return next((names[n] for n in names if key == n or key.startswith(n + ".")), _MISSING)
-
-    theirs, ours = flatten(json.loads(json.dumps(recorded))), flatten(json.loads(json.dumps(current)))
-    ignore = dict.fromkeys(ignored, True)
-    differ = []
-    for key in sorted(set(theirs) | set(ours)):
-        if under(key, ignore) is not _MISSING:
-            continue
-        old = theirs[key] if key in theirs else under(key, added_later)
-        new = ours.get(key, _MISSING)
-        if old is not ANY_VALUE and old != new:
-            differ.append((key, None if old is _MISSING else old, None if new is _MISSING else new))
-    return differ
-
-
-def describe_changes(differ: list[tuple[str, Any, Any]], most: int = 6) -> str:
-    """``changed_settings``' differences as the text of an error: ``key: old there, new now``, the first ``most``."""
-    shown = ", ".join(f"{k}: {old!r} there, {new!r} now" for k, old, new in differ[:most])
-    return shown + (f" and {len(differ) - most} more" if len(differ) > most else "")
-
-
-KEYS_LISTED = "python -m ai_agent train --help lists every key with its default"
-"""Where an unknown agent key's error sends the user for the full list."""
-
-
-def unknown_key(key: str, keys: list[str], noun: str = "config key", listed: str = KEYS_LISTED) -> str:
-    """The error for a ``--set`` key that is not one of ``keys``: the closest key, if one is close, and the
-    keys of the section it names (``planner.``), else the top-level keys and the sections; ``listed`` says
-    where the full list is.
-
-    ``unknown config key 'planner.iteration'; did you mean 'planner.iterations'? The keys of planner:
-    planner.{horizon, candidates, ...} (...)``
-    """
-    import difflib
-
-    section, _, name = key.rpartition(".")
-    in_section = [k[len(section) + 1 :] for k in keys if section and k.startswith(section + ".")]
-    # Within a known section the name alone is compared: the section's prefix would make any name look close.
-    if in_section:
-        close = [f"{section}.{k}" for k in difflib.get_close_matches(name, in_section, n=1)]
-    else:
-        close = difflib.get_close_matches(key, keys, n=1)
-    message = f"unknown {noun} {key!r}" + (f"; did you mean {close[0]!r}? The" if close else "; the")
-    if in_section:
-        message += f" keys of {section}: {section}.{{{', '.join(in_section)}}}"
-    else:
-        top = [k for k in keys if "." not in k]
-        sections = list(dict.fromkeys(k.split(".")[0] + ".*" for k in keys if "." in k))
-        message += f" keys: {', '.join([*top, *sections])}"
-    return f"{message} ({listed})"
-
-
-def _require(condition: bool, message: str) -> None:
-    """The validators' one way to fail: ValueError with a message that names the key and its value."""
-    if not condition:
-        raise ValueError(message)
-
-
-def _check_literals(config: Any, section: str) -> None:
-    """Every ``Literal`` field of a config dataclass holds one of its values (``--set`` checks them as it sets
-    them, a constructor's arguments are checked here)."""
-    for name, hint in typing.get_type_hints(type(config)).items():
-        if typing.get_origin(hint) is Literal and getattr(config, name) not in typing.get_args(hint):
-            allowed = ", ".join(map(repr, typing.get_args(hint)))
-            raise ValueError(f"{section}.{name}={getattr(config, name)!r} is not allowed; choose one of {allowed}")
-
-
-def _set(config: Any, key: str, value: Any) -> None:
-    target = config
-    parts = key.split(".")
-    for part in parts[:-1]:
-        if not dataclasses.is_dataclass(target) or part not in {f.name for f in dataclasses.fields(target)}:
-            raise ValueError(unknown_key(key, all_keys(config)))
-        target = getattr(target, part)
-    fields = {f.name: f for f in dataclasses.fields(target)} if dataclasses.is_dataclass(target) else {}
-    name = parts[-1]
-    if name not in fields or dataclasses.is_dataclass(getattr(target, name)):
-        raise ValueError(unknown_key(key, all_keys(config)))
-    hint = typing.get_type_hints(type(target))[name]
-    setattr(target, name, _coerce(key, value, hint))
-
-
-def parse_input_differences(key: str, value: Any) -> tuple[tuple[int, int, float], ...]:
-    """``model.input_differences`` as ``(i, j, k)`` triples, from a list of ``[i, j]`` or ``[i, j, k]`` entries
-    (columns i, j ints, k a number, 1 where left out)."""
-    example = "e.g. [[0, 6, 0.652], [1, 7, 0.698]]"
-    if not isinstance(value, list | tuple):
-        raise ValueError(f"{key} must be a list of [i, j] or [i, j, k] entries, {example}; got {value!r}")
-    out = []
-    for entry in value:
-        ok = isinstance(entry, list | tuple) and len(entry) in (2, 3)
-        ok = ok and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in entry[:2])
-        ok = ok and (len(entry) == 2 or (isinstance(entry[2], int | float) and not isinstance(entry[2], bool)))
-        if not ok:
-            raise ValueError(
-                f"{key}: entry {entry!r} must be [i, j] or [i, j, k] with columns i, j >= 0 and a number k, {example}"
-            )
-        out.append((int(entry[0]), int(entry[1]), float(entry[2]) if len(entry) == 3 else 1.0))
-    return tuple(out)
-
-
-def _coerce(key: str, value: Any, hint: Any) -> Any:
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin is Literal:
-        if value not in args:
-            raise ValueError(f"{key}={value!r} is not allowed; choose one of {', '.join(map(repr, args))}")
-        return value
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _coerce(key, value, arg)
-            except ValueError as e:
-                errors.append(str(e))
-        raise ValueError("; ".join(errors))
-    if origin is tuple and args and typing.get_origin(args[0]) is tuple:
-        return parse_input_differences(key, value)
-    if origin is tuple:
-        if not isinstance(value, list | tuple) or not all(isinstance(v, int) for v in value):
-            raise ValueError(f"{key} must be a list of ints, e.g. [64, 64]; got {value!r}")
-        return tuple(value)
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{key} must be true or false, got {value!r}")
-        return value
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{key} must be an integer, got {value!r}")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"{key} must be a number, got {value!r}")
-        return float(value)
-    if hint is str:
-        return str(value)
-    return value
-
-
-def all_keys(config: Any, prefix: str = "") -> list[str]:
-    keys: list[str] = []
-    for f in dataclasses.fields(config):
-        value = getattr(config, f.name)
-        if dataclasses.is_dataclass(value):
-            keys += all_keys(value, f"{prefix}{f.name}.")
-        else:
-            keys.append(f"{prefix}{f.name}")
-    return keys
-
-
-def field_docs(cls: type) -> dict[str, str]:
-    """The docstrings written under the fields of a dataclass (and its bases), by field name.
-
-    Python keeps no attribute docstrings at run time, so they are read from the class's source.
-    """
-    import ast
-    import inspect
-    import textwrap
-
-    docs: dict[str, str] = {}
-    for klass in reversed(cls.__mro__):
-        if not dataclasses.is_dataclass(klass):
-            continue
-        try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
-        except (OSError, TypeError):  # no source (e.g. a frozen application): no docs
-            continue
-        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-        for node, following in itertools.pairwise(body):
-            if (
-                isinstance(node, ast.AnnAssign)
-                and isinstance(node.target, ast.Name)
-                and isinstance(following, ast.Expr)
-                and isinstance(following.value, ast.Constant)
-                and isinstance(following.value.value, str)
-            ):
-                docs[node.target.id] = " ".join(following.value.value.split())
-    return docs
-
-
-def describe_keys(config: Any, prefix: str = "") -> list[str]:
-    """One line per ``--set`` key of a config dataclass: ``key = default: docstring``."""
-    lines = []
-    docs = field_docs(type(config))
-    for f in dataclasses.fields(config):
-        value = getattr(config, f.name)
-        if dataclasses.is_dataclass(value):
-            lines += describe_keys(value, f"{prefix}{f.name}.")
-        else:
-            doc = docs.get(f.name)
-            lines.append(f"  {prefix}{f.name} = {value!r}" + (f": {doc}" if doc else ""))
-    return lines
