@@ -29,6 +29,7 @@ __all__ = [
     "Learner",
     "StepCallback",
     "evaluation_seeds",
+    "recording_steps",
     "rollout",
     "run_episode",
     "step_counter",
@@ -155,6 +156,30 @@ def step_counter(phase: str, callback: Callable[[str, int], None] | None) -> Ste
     return lambda info: callback(phase, next(steps))
 
 
+def recording_steps(
+    env: gym.Env,
+    render: bool,
+    on_step: StepCallback | None = None,
+    before_frame: Callable[[list[dict[str, Any]]], None] | None = None,
+) -> tuple[StepCallback, list[dict[str, Any]], list[np.ndarray]]:
+    """The ``on_step`` of an evaluation episode of any learner, and the lists it fills: every step's info
+    and, with ``render``, a frame of ``env`` after each step (``before_frame(infos)`` is called first: the
+    bench draws the imagined paths there); then ``on_step(info)``."""
+    infos: list[dict[str, Any]] = []
+    frames: list[np.ndarray] = []
+
+    def each_step(info: dict[str, Any]) -> None:
+        infos.append(info)
+        if render:
+            if before_frame is not None:
+                before_frame(infos)
+            frames.append(np.asarray(env.render()))
+        if on_step is not None:
+            on_step(info)
+
+    return each_step, infos, frames
+
+
 def _recording(infos: list[dict[str, Any]], then: StepCallback | None) -> StepCallback:
     def on_step(info: dict[str, Any]) -> None:
         infos.append(info)
@@ -197,18 +222,9 @@ class AgentLearner:
             if self._render_env is None:
                 raise ValueError("this learner was made without a render_env: it cannot render its evaluations")
             env = self._render_env()
-        infos: list[dict[str, Any]] = []
-        frames: list[np.ndarray] = []
-
-        def each_step(info: dict[str, Any]) -> None:
-            if render:
-                if self._on_frame is not None:
-                    self._on_frame(env, self, infos)
-                frames.append(np.asarray(env.render()))
-            if on_step is not None:
-                on_step(info)
-
-        record = _recording(infos, each_step)
+        on_frame = self._on_frame
+        before_frame = None if on_frame is None else (lambda infos: on_frame(env, self, infos))
+        record, infos, frames = recording_steps(env, render, on_step, before_frame)
         ret, success, steps, stats = run_episode(env, self.agent, seed, evaluation=True, on_step=record)
         if render:
             env.close()

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 from ai_agent.config import PRESETS as AGENT_PRESETS
-from ai_agent.config import AgentConfig, all_keys, apply_overrides, make_config, unknown_key
+from ai_agent.config import AgentConfig, make_config
+from ai_agent.overrides import all_keys, apply_overrides, parse_override, unknown_key
 
 __all__ = [
     "AGENTS",
@@ -383,16 +384,14 @@ def make_bench_config(
         config.agents = agents
     if seeds is not None:
         config.seeds = seeds
-    own: list[str] = []
+    own: list[tuple[str, str]] = []
     for item in overrides or []:
-        if "=" not in item:
-            raise ValueError(f"override {item!r} must look like key=value, e.g. episodes=20")
+        key, _ = parse_override(item, example="episodes=20")  # the agent's parsing, its errors included
         if item.startswith("agent."):
             config.agent.append(item[len("agent.") :])
         else:
-            own.append(item)
-    for item in own:
-        key = item.split("=", 1)[0].strip()
+            own.append((key, item))
+    for key, item in own:
         if key in ("tasks", "agents", "agent"):
             raise ValueError(f"{key} is set with --{key if key != 'agent' else 'set agent.KEY=VALUE'}, not --set")
         try:

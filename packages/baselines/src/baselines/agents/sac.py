@@ -33,7 +33,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from ai_agent.episodes import EpisodeResult, StepCallback, rollout
+from ai_agent.episodes import EpisodeResult, StepCallback, recording_steps, rollout
 from ai_agent.files import atomic_write
 from baselines.agents.seeding import SeededResets
 from baselines.config import HERConfig, SACConfig
@@ -297,15 +297,7 @@ class SACLearner:
     def evaluate(self, seed: int, render: bool = False, on_step: StepCallback | None = None) -> EpisodeResult:
         size = self.render_size
         env = gym.make(self.eval_task, render_mode="rgb_array", width=size, height=size) if render else self.env
-        infos: list[dict[str, Any]] = []
-        frames: list[np.ndarray] = []
-
-        def each_step(info: dict[str, Any]) -> None:
-            infos.append(info)
-            if render:
-                frames.append(np.asarray(env.render()))
-            if on_step is not None:
-                on_step(info)
+        each_step, infos, frames = recording_steps(env, render, on_step)
 
         def policy(obs: Any) -> Any:
             return self.model.predict(obs, deterministic=True)[0]
