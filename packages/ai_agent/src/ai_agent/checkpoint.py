@@ -24,13 +24,20 @@ from ai_agent.objectives.free_energy import ExpectedFreeEnergy
 from ai_agent.planning.cem import CrossEntropyPlanner
 from ai_agent.training import ModelFitter, ReplayBuffer
 
-__all__ = ["CHECKPOINT_FORMAT", "Agent", "agent_state", "load_agent_state", "read_agent_file", "write_agent_file"]
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "CheckpointedAgent",
+    "agent_state",
+    "load_agent_state",
+    "read_agent_file",
+    "write_agent_file",
+]
 
 CHECKPOINT_FORMAT = 2
 """The version of ``Agent.save``'s file. 2: tensors and plain values only (``weights_only`` loads)."""
 
 
-class Agent(Protocol):
+class CheckpointedAgent(Protocol):
     """What the file holds of an :class:`ai_agent.Agent` (a protocol, so that this module does not import the
     agent's, which imports it)."""
 
@@ -51,7 +58,7 @@ class Agent(Protocol):
     rng: np.random.Generator
 
 
-def agent_state(agent: Agent, training_state: bool = True) -> dict[str, Any]:
+def agent_state(agent: CheckpointedAgent, training_state: bool = True) -> dict[str, Any]:
     """``Agent.state_dict``: everything that :func:`load_agent_state` needs to continue exactly.
 
     ``training_state=False``: only what acting in evaluation needs (a published agent): the models,
@@ -85,7 +92,7 @@ def agent_state(agent: Agent, training_state: bool = True) -> dict[str, Any]:
     return state
 
 
-def load_agent_state(agent: Agent, state: dict[str, Any]) -> None:
+def load_agent_state(agent: CheckpointedAgent, state: dict[str, Any]) -> None:
     """``Agent.load_state_dict``: restore :func:`agent_state`'s state; one without the training state (a
     published agent) leaves an agent that evaluates only (``policy_only``)."""
     training_state = not state.get("policy_only", False)
@@ -111,7 +118,7 @@ def load_agent_state(agent: Agent, state: dict[str, Any]) -> None:
     agent.policy_only = not training_state
 
 
-def write_agent_file(agent: Agent, path: str | Path, training_state: bool = True) -> None:
+def write_agent_file(agent: CheckpointedAgent, path: str | Path, training_state: bool = True) -> None:
     """``Agent.save``: the spaces and :func:`agent_state`, written atomically."""
     spaces_ = {
         "observation_space": _box_state(agent.observation_space),
@@ -138,7 +145,7 @@ def read_agent_file(
     return _box(state["observation_space"]), _box(state["action_space"]), config, state
 
 
-def _replayed_episodes(agent: Agent) -> ReplayBuffer:
+def _replayed_episodes(agent: CheckpointedAgent) -> ReplayBuffer:
     """The stored episodes that evaluations replay (the ``replay_episodes`` highest returns), in their
     stored order, so that the replay picks and orders them in a published agent as in the full one."""
     buffer = ReplayBuffer()
@@ -149,7 +156,7 @@ def _replayed_episodes(agent: Agent) -> ReplayBuffer:
     return buffer
 
 
-def _planned_observations(agent: Agent) -> Tensor:
+def _planned_observations(agent: CheckpointedAgent) -> Tensor:
     """The observations the planner was called on in training, in order: every step of every stored
     episode after the random ones (what the plan cache stores while it has not wrapped around)."""
     episodes = agent.buffer.episodes[agent.config.random_episodes :]
