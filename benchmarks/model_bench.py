@@ -1,6 +1,6 @@
 """Offline model bench: how well a dynamics-model variant, fitted on a fixed buffer, imagines the ball.
 
-    python benchmarks/model_bench.py [--variant NAME ...] [--dataset NAME ...] [--steps 3000]
+    python benchmarks/model_bench.py [--variant NAME ...] [--dataset NAME ...] [--steps 10000]
                                      [--out runs/model-bench] [--threads 1]
 
 Datasets are replay buffers of committed runs, read from the commits that still hold their checkpoints
@@ -32,7 +32,8 @@ A variant is a list of ``--set``-style overrides of the agent's config plus the 
 (``VARIANTS`` below; ``--variant 'name:key=value,key=value'`` adds one on the command line). Writes
 ``OUT/<dataset>/<variant>.json`` and the fitted agent beside it as ``<variant>.pt`` (a finished variant is
 not refitted: delete the JSON to refit) and prints
-a Markdown table; ``--table`` prints the table of what exists without fitting.
+a Markdown table; ``--table`` prints the table of what exists without fitting, and ``--time`` only times a
+gradient step of each variant, in turn in one process, so that their ratios hold on a loaded machine.
 """
 
 from __future__ import annotations
@@ -70,15 +71,36 @@ DATASETS: dict[str, tuple[str, str, str]] = {
 _RELATIVE = "[[0,6,0.6522],[1,7,0.6981],[2,8,0.75],[3,9,0.75]]"
 _RELATIVE_POSITION = "[[0,6,0.6522],[1,7,0.6981]]"
 
+_FINGER = [f"model.input_differences={_RELATIVE}", f"model.relative_outputs={_RELATIVE}"]
+_MIRROR = ["training.mirror_observations=[0,2,4,5,6,8]", "training.mirror_actions=[0,2]"]
+_AUTHORS = ["training.batch_episodes=32", "training.multi_step=20"]
+
 VARIANTS: dict[str, list[str]] = {
     "checkpoint": [],
     "long": [],
-    "a-authors-budget": ["training.batch_episodes=32", "training.multi_step=20"],
-    "b-finger-frame": [f"model.input_differences={_RELATIVE}", f"model.relative_outputs={_RELATIVE}"],
-    "b-inputs-only": [f"model.input_differences={_RELATIVE}"],
+    # (a) the authors' fitting budget per step: 32 windows, 20 levels (10x the cost of a step: a fifth of the steps).
+    "a-authors-budget": [*_AUTHORS, "bench.steps_factor=0.2"],
+    "ab-authors-finger": [*_AUTHORS, *_FINGER, "bench.steps_factor=0.2"],
+    # (b) the ball in the finger's frame, as input and as output.
+    "b-finger-frame": _FINGER,
+    # (c) half of every batch's windows start with the ball on the face or within reach.
     "c-balanced": ["bench.balanced_share=0.5"],
+    "bc-finger-balanced": [*_FINGER, "bench.balanced_share=0.5"],
+    # (d) per-dimension standardized deltas.
     "d-standardized": ["model.standardize_deltas=true"],
-    "e-3x256": ["model.dynamics_hidden=[256,256,256]"],
+    # (e) a larger network (half the steps: each costs about twice).
+    "be-finger-3x256": [*_FINGER, "model.dynamics_hidden=[256,256,256]", "bench.steps_factor=0.5"],
+    # (f) what the bench pointed to: a learned std, the task's mirror symmetry, a 10-level loss.
+    "f-learned-std": ["model.fixed_std=null", "model.min_std=0.001", "bench.steps_factor=0.5"],
+    "bf-finger-learned-std": [*_FINGER, "model.fixed_std=null", "model.min_std=0.001", "bench.steps_factor=0.5"],
+    "bm-finger-mirror": [*_FINGER, *_MIRROR],
+    "bm-finger-mirror-doubled": [*_FINGER, "bench.mirror=1"],
+    "bl10-finger-10-levels": [*_FINGER, "training.multi_step=10"],
+    # The same at a tenth of the steps: how much of a variant's effect is its fitting budget.
+    "long-1k": ["bench.steps_factor=0.1"],
+    "b-finger-frame-1k": [*_FINGER, "bench.steps_factor=0.1"],
+    "c-balanced-1k": ["bench.balanced_share=0.5", "bench.steps_factor=0.1"],
+    "d-standardized-1k": ["model.standardize_deltas=true", "bench.steps_factor=0.1"],
 }
 """Variant name: overrides of the run's agent config (``bench.*`` keys are the bench's own)."""
 
@@ -324,8 +346,8 @@ def score(agent: Agent, held_out: list[Episode], env: gym.Env, geometry: Geometr
 def table(results: dict[str, dict[str, dict[str, Any]]]) -> str:
     lines = [
         "| dataset | variant | face 1/3/5/10/20 (cm) | reach 1/3/5/10/20 (cm) | out 5/20 (cm) | hold 10-step err,"
-        " end y (real) | push 10-step err, end y (real), members >= +0.15 | holes hit 3/5, false | ms/step |",
-        "|---|---|---|---|---|---|---|---|---|",
+        " end y (real) | push 10-step err, end y (real), members >= +0.15 | holes hit 3/5, false | steps | ms/step |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for dataset, variants in results.items():
         for name, r in variants.items():
@@ -334,7 +356,7 @@ def table(results: dict[str, dict[str, dict[str, Any]]]) -> str:
             h, p = sc["hold"], sc["push"]
             hole = r.get("holes")
             hole_cell = f"{hole['hit_3']:.2f} / {hole['hit_5']:.2f}, {hole['false_alarm']:.2f}" if hole else ""
-            step = f"{r['fit']['step_ms']:.1f}" if "fit" in r else ""
+            step = f"{r['fit']['steps']:.0f} | {r['fit']['step_ms']:.1f}" if "fit" in r else "online |"
             lines.append(
                 f"| {dataset} | {name} | {cm(ol['face'])} | {cm(ol['reach'])} | {cm([ol['out'][2], ol['out'][4]])} |"
                 f" {100 * h['error_10']:.1f} cm, {h['end_y']:+.3f} ({h['real_end_y']:+.3f}) |"
@@ -342,6 +364,31 @@ def table(results: dict[str, dict[str, dict[str, Any]]]) -> str:
                 f" {hole_cell} | {step} |"
             )
     return "\n".join(lines)
+
+
+def step_costs(base: Agent, variants: list[tuple[str, list[str]]], train: list[Episode], geometry: Geometry,
+               steps: int = 20, plans: int = 4, rounds: int = 3) -> dict[str, tuple[float, float]]:  # fmt: skip
+    """Milliseconds per gradient step and per planned step (``Agent.act`` from held-out states, the run's
+    planner) of each variant, measured side by side in one process: the variants in turn, ``rounds`` times,
+    the median of the rounds, so that their ratios do not depend on the load."""
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name, _ in variants}
+    states = [e.observations[0] for e in train[-plans:]]
+    for _ in range(rounds):
+        for name, overrides in variants:
+            if name == "checkpoint":
+                continue
+            timed = [o for o in overrides if not o.startswith("bench.steps_factor")]
+            agent, fit = fit_variant(base, timed, steps, train, geometry)
+            agent.episodes_seen = len(train)  # past the random episodes: act() plans
+            start = time.perf_counter()
+            for obs in states:
+                agent.act(obs)
+            times[name].append((fit["step_ms"], 1000 * (time.perf_counter() - start) / len(states)))
+    return {
+        name: (float(np.median([t[0] for t in ts])), float(np.median([t[1] for t in ts])))
+        for name, ts in times.items()
+        if ts
+    }
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:
@@ -370,11 +417,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--variant", action="append", default=None, help="a name of VARIANTS or 'name:k=v,...'")
     parser.add_argument("--dataset", action="append", default=None, choices=list(DATASETS))
-    parser.add_argument("--steps", type=int, default=3000, help="gradient steps of each fresh fit")
+    parser.add_argument("--steps", type=int, default=10_000, help="gradient steps of each fresh fit")
     parser.add_argument("--holdout", type=float, default=0.1, help="share of the last episodes held out")
     parser.add_argument("--out", type=Path, default=REPO / "runs" / "model-bench")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--table", action="store_true", help="print the table of what exists, fit nothing")
+    parser.add_argument(
+        "--time", action="store_true", help="only time a gradient step of each variant, side by side (ratios)"
+    )
     args = parser.parse_args()
     if args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
@@ -388,7 +438,8 @@ def main() -> None:
         results[dataset] = {}
         folder = args.out / dataset
         if args.table:
-            for f in sorted(folder.glob("*.json")):
+            order = {name: k for k, name in enumerate(VARIANTS)}
+            for f in sorted(folder.glob("*.json"), key=lambda f: (order.get(f.stem, len(order)), f.stem)):
                 results[dataset][f.stem] = json.loads(f.read_text())
             continue
         base, env_id = load_dataset(dataset, args.out)
@@ -396,6 +447,15 @@ def main() -> None:
         geometry = Geometry(env, base.obs_size)
         cut = round(len(base.buffer) * (1 - args.holdout))
         train, held_out = base.buffer.episodes[:cut], base.buffer.episodes[cut:]
+        if args.time:
+            costs = step_costs(base, variants, train, geometry)
+            first = next(iter(costs.values()))
+            for name, (fit_ms, plan_ms) in costs.items():
+                print(
+                    f"{dataset} {name}: {fit_ms:.1f} ms per gradient step ({fit_ms / first[0]:.2f}x the first),"
+                    f" {plan_ms:.0f} ms per planned step ({plan_ms / first[1]:.2f}x)"
+                )
+            continue
         for name, overrides in variants:
             path = folder / f"{name}.json"
             if path.exists():
@@ -415,7 +475,8 @@ def main() -> None:
             results[dataset][name] = r
             print(f"{dataset} {name}: done" + (f" ({fit['fit_s']:.0f} s fitting)" if fit else ""), file=sys.stderr,
                   flush=True)  # fmt: skip
-    print(table(results))
+    if not args.time:
+        print(table(results))
 
 
 if __name__ == "__main__":

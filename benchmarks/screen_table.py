@@ -94,6 +94,7 @@ def main() -> None:
     parser.add_argument("--run", action="append", required=True, metavar="LABEL=FOLDER")
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--git", action="append", default=[], metavar="SEED_FOLDER=COMMIT")
+    parser.add_argument("--seeds", type=int, default=None, help="only seeds 0 .. N-1 of each run (default: all)")
     args = parser.parse_args()
     from_git = {}
     for item in args.git:
@@ -105,6 +106,8 @@ def main() -> None:
         if not folder:
             parser.error(f"--run must look like LABEL=FOLDER, got {item!r}")
         for seed_folder in sorted(Path(folder).glob("seed*")):
+            if args.seeds is not None and int(seed_folder.name.removeprefix("seed")) >= args.seeds:
+                continue
             if (
                 not (seed_folder / "metrics.csv").exists()
                 or len(read_metrics(seed_folder / "metrics.csv")) < args.episodes
