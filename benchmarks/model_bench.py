@@ -6,7 +6,8 @@
 Datasets are replay buffers of committed runs, read from the commits that still hold their checkpoints
 (``git show COMMIT:PATH``, cached under ``OUT/data``): ``v1-found`` (TiltedPushing-v1 ``ai`` seed 0 at 300
 episodes, a seed that went on to reach the target), ``v1-not`` (seed 1 at 300, one that never did) and
-``maze`` (TiltedPushingMaze-v1 ``ai`` seed 0 at 1,000 episodes). The last 10 % of each buffer's episodes
+``maze`` (TiltedPushingMaze-v1 ``ai`` seed 0 at 1,000 episodes); ``v1-finger-mirror`` is seed 0 of the
+finger-frame + mirror variant's own run at 300 (results/model-v1). The last 10 % of each buffer's episodes
 are held out; a variant fits a fresh model on the rest for ``--steps`` gradient steps (its own settings,
 the run's otherwise), with the normalizers fed the fitting episodes only. The variant ``checkpoint`` is the
 run's own model as it was fitted online (150 steps after every episode), scored on the same held-out
@@ -63,6 +64,12 @@ DATASETS: dict[str, tuple[str, str, str]] = {
     "v1-found": ("08bfd30", "results/long-v1/TiltedPushing-v1/ai/seed0/checkpoint/agent.pt", "TiltedPushing-v1"),
     "v1-not": ("08bfd30", "results/long-v1/TiltedPushing-v1/ai/seed1/checkpoint/agent.pt", "TiltedPushing-v1"),
     "maze": ("2857ac5", "results/long-maze/TiltedPushingMaze-v1/ai/seed0/checkpoint/agent.pt", "TiltedPushingMaze-v1"),
+    # The finger-frame + mirror variant's own run (results/model-v1) at 300 episodes: its online model.
+    "v1-finger-mirror": (
+        "7756a81",
+        "results/model-v1/finger-mirror/TiltedPushing-v1/ai/seed0/checkpoint/agent.pt",
+        "TiltedPushing-v1",
+    ),
 }
 """name: (commit, path of a checkpoint agent.pt with its buffer, env id)."""
 
