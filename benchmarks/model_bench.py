@@ -76,16 +76,21 @@ DATASETS: dict[str, tuple[str, str, str]] = {
 # The ball's position and velocity relative to the fingertip: observation scales 0.23 / 0.15 m (x),
 # 0.265 / 0.185 m (y), 0.2 / 0.15 m/s (velocities), so column j times k is the finger in the ball's units.
 _RELATIVE = "[[0,6,0.6522],[1,7,0.6981],[2,8,0.75],[3,9,0.75]]"
-_RELATIVE_POSITION = "[[0,6,0.6522],[1,7,0.6981]]"
 
 _FINGER = [f"model.input_differences={_RELATIVE}", f"model.relative_outputs={_RELATIVE}"]
-_MIRROR = ["training.mirror_observations=[0,2,4,5,6,8]", "training.mirror_actions=[0,2]"]
+MIRROR_OBS = {10: (0, 2, 4, 5, 6, 8), 8: (0, 2, 4, 6)}
+"""Observation columns whose sign flips under x -> -x (ball and finger x and vx, the finger's yaw and rate)."""
+MIRROR_ACTION = {3: (0, 2), 2: (0,)}
+_MIRROR = [
+    f"training.mirror_observations={list(MIRROR_OBS[10])}",
+    f"training.mirror_actions={list(MIRROR_ACTION[3])}",
+]
 _AUTHORS = ["training.batch_episodes=32", "training.multi_step=20"]
 
 VARIANTS: dict[str, list[str]] = {
     "checkpoint": [],
     "long": [],
-    # (a) the authors' fitting budget per step: 32 windows, 20 levels (10x the cost of a step: a fifth of the steps).
+    # (a) the authors' fitting budget per step: 32 windows, 20 levels (5x the cost of a step, --time: a fifth of them).
     "a-authors-budget": [*_AUTHORS, "bench.steps_factor=0.2"],
     "ab-authors-finger": [*_AUTHORS, *_FINGER, "bench.steps_factor=0.2"],
     # (b) the ball in the finger's frame, as input and as output.
@@ -115,10 +120,6 @@ BENCH_KEYS = {"bench.balanced_share": 0.0, "bench.steps_factor": 1.0, "bench.mir
 """The bench's own variant keys and their defaults: the share of each batch's windows that start with the
 ball on the face or within reach (0: uniform, as the agent samples), a factor on ``--steps``, and (1) adding
 each fitting episode's mirror image across the table's centre line (x -> -x: the tasks are symmetric)."""
-
-MIRROR_OBS = {10: (0, 2, 4, 5, 6, 8), 8: (0, 2, 4, 6)}
-"""Observation columns whose sign flips under x -> -x (ball and finger x and vx, the finger's yaw and rate)."""
-MIRROR_ACTION = {3: (0, 2), 2: (0,)}
 
 
 def mirrored(e: Episode) -> Episode:
@@ -181,22 +182,7 @@ def balanced_buffer(episodes: list[Episode], geometry: Geometry, share: float) -
             picks = [(k, int(rng.choice(starts_near[k]))) for k in rng.choice(has_near, size=near)]
             picks += [(int(k), int(rng.integers(0, len(self.episodes[k].actions)))) for k in
                       rng.choice(len(self.episodes), size=batch - near)]  # fmt: skip
-            obs, act, rew, mask = [], [], [], []
-            for k, start in picks:
-                e = self.episodes[k]
-                o, a, r = e.observations[start : start + window + 1], e.actions[start : start + window], e.rewards[
-                    start : start + window]  # fmt: skip
-                real = len(a)
-                if real < window:
-                    o = np.concatenate([o, np.repeat(o[-1:], window - real, axis=0)])
-                    a = np.concatenate([a, np.zeros((window - real, a.shape[1]), dtype=a.dtype)])
-                    r = np.concatenate([r, np.zeros(window - real, dtype=r.dtype)])
-                obs.append(o)
-                act.append(a)
-                rew.append(r)
-                mask.append(np.arange(window) < real)
-            valid = np.stack(mask)
-            return np.stack(obs), np.stack(act), np.stack(rew), None if valid.all() else valid.astype(np.float32)
+            return self.windows(picks, window)
 
     buffer = Balanced()
     buffer.episodes = episodes

@@ -100,11 +100,20 @@ class ReplayBuffer:
         if not self.episodes:
             raise ValueError("the replay buffer is empty")
         chosen = rng.choice(len(self.episodes), size=min(batch, len(self.episodes)), replace=False)
-        obs, act, rew, mask = [], [], [], []
+        picks = []
         for k in chosen:
+            steps = len(self.episodes[k].actions)
+            picks.append((int(k), int(rng.integers(0, max(1, steps - window + 1)))))
+        return self.windows(picks, window)
+
+    def windows(
+        self, picks: list[tuple[int, int]], window: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """The windows of ``window`` steps that start at ``(episode index, step)`` of ``picks``, as
+        ``sample_windows`` returns them (a window past an episode's end padded and masked)."""
+        obs, act, rew, mask = [], [], [], []
+        for k, start in picks:
             e = self.episodes[k]
-            steps = len(e.actions)
-            start = int(rng.integers(0, max(1, steps - window + 1)))
             o, a, r = (
                 e.observations[start : start + window + 1],
                 e.actions[start : start + window],

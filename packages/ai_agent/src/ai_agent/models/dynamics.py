@@ -88,19 +88,14 @@ class EnsembleDynamics(nn.Module):
         self.obs_size, self.action_size, self.members = obs_size, action_size, config.members
         self.config = config
         self.differences = parse_input_differences("model.input_differences", config.input_differences)
-        for i, j, _ in self.differences:
-            if not (0 <= i < obs_size and 0 <= j < obs_size):
-                raise ValueError(
-                    f"model.input_differences entry ({i}, {j}) names a column outside the {obs_size}-D observation"
-                    f" (allowed: 0 ... {obs_size - 1})"
-                )
         self.relative = parse_input_differences("model.relative_outputs", config.relative_outputs)
-        for i, j, _ in self.relative:
-            if not (0 <= i < obs_size and 0 <= j < obs_size):
-                raise ValueError(
-                    f"model.relative_outputs entry ({i}, {j}) names a column outside the {obs_size}-D observation"
-                    f" (allowed: 0 ... {obs_size - 1})"
-                )
+        for key, entries in (("input_differences", self.differences), ("relative_outputs", self.relative)):
+            for i, j, _ in entries:
+                if not (0 <= i < obs_size and 0 <= j < obs_size):
+                    raise ValueError(
+                        f"model.{key} entry ({i}, {j}) names a column outside the {obs_size}-D observation"
+                        f" (allowed: 0 ... {obs_size - 1})"
+                    )
         inputs = obs_size + len(self.differences) + action_size
         self.transition = EnsembleMLP(
             config.members, inputs, obs_size, config.dynamics_hidden, config.activation,
